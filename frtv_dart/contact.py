@@ -1,0 +1,120 @@
+"""The study's track-ground contact law (Eqs. 1-3) as a vectorised force element.
+
+All contact points of all rows are evaluated at once. The ground is the plane z = 0 with
+normal +z. The slip velocity at a point is the velocity of the track material touching the
+ground there: the row body's velocity at that point minus the belt's velocity along the row.
+Friction opposes that slip in the ground plane, with the same law in every direction, so the
+element is isotropic by construction (unlike a friction pyramid fixed to world axes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from frtv_dart.params import GroundParams, VehicleParams
+
+
+def cubic_step(x: np.ndarray, x0: float, h0: float, x1: float, h1: float) -> np.ndarray:
+    """Smooth step (C1, zero slope at both ends) from h0 at x0 to h1 at x1, clamped outside."""
+    s = np.clip((x - x0) / (x1 - x0), 0.0, 1.0)
+    return h0 + (h1 - h0) * s * s * (3.0 - 2.0 * s)
+
+
+def friction_coefficient(slip_m_s: np.ndarray, ground: GroundParams) -> np.ndarray:
+    """mu(v) of Eq. 3: rises from 0 to mu_s at v_s, blends smoothly to mu_d at v_d.
+
+    Below v_s the rise is mu_s * s * (2 - s) with s = v / v_s: a finite slope at zero slip
+    (so a resting vehicle is held) and zero slope at v_s (so mu is C1 there).
+    """
+    v = np.abs(slip_m_s)
+    s = np.minimum(v / ground.static_speed_m_s, 1.0)
+    rising = ground.mu_static * s * (2.0 - s)
+    blended = cubic_step(v, ground.static_speed_m_s, ground.mu_static,
+                         ground.dynamic_speed_m_s, ground.mu_dynamic)
+    return np.where(v < ground.static_speed_m_s, rising, blended)
+
+
+def normal_force(depth_m: np.ndarray, depth_rate_m_s: np.ndarray,
+                 ground: GroundParams) -> np.ndarray:
+    """f_n of Eq. 2: k*delta^n + c(delta)*delta_dot, zero out of contact, never pulling."""
+    d = np.maximum(depth_m, 0.0)
+    damping = cubic_step(d, 0.0, 0.0, ground.damping_depth_m, ground.damping_max_n_s_per_m)
+    f = ground.stiffness_n_per_m_n * d ** ground.exponent_n + damping * depth_rate_m_s
+    return np.where(depth_m > 0.0, np.maximum(f, 0.0), 0.0)
+
+
+def contact_points_body(vehicle: VehicleParams, ground: GroundParams) -> np.ndarray:
+    """Contact points in the body frame, row-major: shape (4 * along * across, 3).
+
+    Points are spread evenly over each row's ground-contact patch (length x width), each at
+    the centre of an equal share of the patch, on the plane z = 0 of the body frame.
+    """
+    along = (np.arange(ground.points_along) + 0.5) / ground.points_along - 0.5
+    across = (np.arange(ground.points_across) + 0.5) / ground.points_across - 0.5
+    y = along * vehicle.track_contact_length_m
+    x_local = across * vehicle.track_width_m
+    points = []
+    for offset in vehicle.row_offsets_m:
+        xx, yy = np.meshgrid(offset + x_local, y, indexing="xy")
+        points.append(np.column_stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)]))
+    return np.vstack(points)
+
+
+class TrackContact:
+    """Force element: contact wrench on the vehicle and traction per row, from its state.
+
+    Args:
+        vehicle: geometry (row offsets, contact patch).
+        ground: contact-law coefficients and point counts.
+    """
+
+    def __init__(self, vehicle: VehicleParams, ground: GroundParams) -> None:
+        self.ground = ground
+        self.points_body = contact_points_body(vehicle, ground)
+        self.points_per_row = ground.points_along * ground.points_across
+        self.n_rows = len(vehicle.row_offsets_m)
+
+    def evaluate(self, rotation: np.ndarray, origin_m: np.ndarray, omega_rad_s: np.ndarray,
+                 velocity_m_s: np.ndarray, belt_speed_m_s: np.ndarray):
+        """Contact forces for a rigid track-row assembly.
+
+        Args:
+            rotation: body-to-world rotation matrix (3, 3).
+            origin_m: body origin in the world (3,).
+            omega_rad_s: angular velocity, world frame (3,).
+            velocity_m_s: velocity of the body origin, world frame (3,).
+            belt_speed_m_s: belt speed of each row (4,), positive driving forward.
+
+        Returns:
+            (wrench, traction_n, normal_n): the world-frame wrench [torque about the body
+            origin (3), force (3)] summed over all points; each row's traction along its
+            forward axis (4,), the force the ground puts on its belt; the normal force of
+            every point (N,).
+        """
+        g = self.ground
+        arm = self.points_body @ rotation.T
+        z = origin_m[2] + arm[:, 2]
+        # Velocity of the row body at each point: v + omega x arm.
+        wx, wy, wz = omega_rad_s
+        vx = velocity_m_s[0] + wy * arm[:, 2] - wz * arm[:, 1]
+        vy = velocity_m_s[1] + wz * arm[:, 0] - wx * arm[:, 2]
+        vz = velocity_m_s[2] + wx * arm[:, 1] - wy * arm[:, 0]
+        # The belt's bottom run moves backward relative to the row at the belt speed.
+        forward = rotation[:, 1]
+        belt = np.repeat(belt_speed_m_s, self.points_per_row)
+        sx = vx - belt * forward[0]
+        sy = vy - belt * forward[1]
+        fn = normal_force(-z, -vz, g)
+        slip = np.hypot(sx, sy)
+        mu = friction_coefficient(slip, g)
+        scale = np.where(slip > 1e-12, -mu * fn / np.maximum(slip, 1e-12), 0.0)
+        fx = scale * sx
+        fy = scale * sy
+        force = np.array([fx.sum(), fy.sum(), fn.sum()])
+        torque = np.array([
+            (arm[:, 1] * fn - arm[:, 2] * fy).sum(),
+            (arm[:, 2] * fx - arm[:, 0] * fn).sum(),
+            (arm[:, 0] * fy - arm[:, 1] * fx).sum(),
+        ])
+        along = (fx * forward[0] + fy * forward[1]).reshape(self.n_rows, -1).sum(axis=1)
+        return np.concatenate([torque, force]), along, fn

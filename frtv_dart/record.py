@@ -1,0 +1,62 @@
+"""The one record type of a run, from simulation to logging, fitting and reporting."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pandas as pd
+
+STATUS_COMPLETED = "completed"
+STATUS_TIME_LIMIT = "time_limit"
+STATUS_FAILED = "failed"
+
+TRAJECTORY_COLUMNS = (
+    ["t_s", "x_m", "y_m", "z_m", "heading_deg", "roll_deg", "pitch_deg", "speed_m_s",
+     "yaw_rate_deg_s", "theta_deg"]
+    + [f"row_{i}_{what}" for i in range(1, 5)
+       for what in ("cmd_rad_s", "actual_rad_s", "torque_n_m")]
+)
+
+
+@dataclass
+class RunRecord:
+    """Everything one turn produced.
+
+    Attributes:
+        config: the resolved settings of the run as plain data (vehicle, ground, sim, run,
+            steering), enough to reproduce it.
+        status: ``completed`` (maximum heading reached), ``time_limit`` or ``failed``.
+        reason: why a run did not complete, empty otherwise.
+        sim_time_s: simulated driving time.
+        wall_s: wall time of the simulation loop.
+        steps: physics steps taken while driving.
+        trajectory: time series at the output rate (columns ``TRAJECTORY_COLUMNS``), start frame.
+        samples: one row per rotated angle reached, in the source's table layout.
+    """
+
+    config: dict
+    status: str
+    reason: str
+    sim_time_s: float
+    wall_s: float
+    steps: int
+    trajectory: pd.DataFrame = field(repr=False)
+    samples: pd.DataFrame = field(repr=False)
+
+    def error_at(self, theta_deg: float) -> float:
+        """The error (mm) at a sampled rotated angle, NaN when not reached."""
+        row = self.samples[self.samples["theta_deg"] == theta_deg]
+        return float(row["error_mm"].iloc[0]) if len(row) else float("nan")
+
+    def summary_line(self) -> str:
+        """One line a person can read at the end of a run."""
+        run = self.config["run"]
+        head = (f"{self.config['steering']['law']} {run['direction']} R={run['radius_m']:g} m "
+                f"V={run['speed_m_s']:g} m/s: {self.status}")
+        if len(self.samples) > 1:
+            last = self.samples.iloc[-1]
+            head += (f", error at {last['theta_deg']:g} deg = {last['error_mm']:.1f} mm "
+                     f"({last['error_pct']:.3f} %)")
+        if self.reason:
+            head += f" ({self.reason})"
+        return head + f"; {self.sim_time_s:.1f} s simulated in {self.wall_s:.2f} s wall"

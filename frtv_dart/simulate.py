@@ -1,0 +1,199 @@
+"""One turn on the DART model: step, apply the contact law and the steering law, record."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from frtv_dart import kinematics, metrics
+from frtv_dart.contact import TrackContact
+from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
+from frtv_dart.record import (STATUS_COMPLETED, STATUS_FAILED, STATUS_TIME_LIMIT,
+                              TRAJECTORY_COLUMNS, RunRecord)
+from frtv_dart.steering import SteeringLaw
+from frtv_dart.vehicle import build_model, place
+
+Progress = Callable[[float, float], None]
+
+
+class _Recorder:
+    """Per-step state in preallocated arrays (growing by doubling)."""
+
+    def __init__(self, n_dofs: int, n_rows: int, capacity: int) -> None:
+        self.n = 0
+        self.t = np.empty(capacity)
+        self.q = np.empty((capacity, n_dofs))
+        self.dq = np.empty((capacity, n_dofs))
+        self.cmd = np.empty((capacity, n_rows))
+        self.torque = np.empty((capacity, n_rows))
+        self.theta = np.empty(capacity)
+
+    def add(self, t, q, dq, cmd, torque, theta) -> None:
+        if self.n == len(self.t):
+            for name in ("t", "q", "dq", "cmd", "torque", "theta"):
+                old = getattr(self, name)
+                new = np.empty((2 * len(old),) + old.shape[1:])
+                new[: self.n] = old[: self.n]
+                setattr(self, name, new)
+        k = self.n
+        self.t[k] = t
+        self.q[k] = q
+        self.dq[k] = dq
+        self.cmd[k] = cmd
+        self.torque[k] = torque
+        self.theta[k] = theta
+        self.n = k + 1
+
+    def view(self, name: str) -> np.ndarray:
+        return getattr(self, name)[: self.n]
+
+
+def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: RunParams,
+             steering: SteeringLaw, steering_config: dict | None = None,
+             progress: Progress | None = None) -> RunRecord:
+    """Drive one turn until the maximum heading or the time limit.
+
+    Args:
+        vehicle, ground, sim, run: validated parameters.
+        steering: the law that commands the sprocket speeds.
+        steering_config: plain description of the law, stored in the record's config.
+        progress: called now and then with (rotated angle deg, simulated s).
+
+    Returns:
+        The run's record; its trajectory and samples are in the start frame.
+    """
+    model = build_model(vehicle, ground, sim.dt_s)
+    place(model, run.initial_heading_deg)
+    contact = TrackContact(vehicle, ground)
+    skeleton, world = model.skeleton, model.world
+    dt = sim.dt_s
+    n_rows = len(model.sprockets)
+    sprocket_bodies = [j.getChildBodyNode() for j in model.sprockets]
+    sr = vehicle.sprocket_radius_m
+    buoyancy_force = np.array([0.0, 0.0, model.buoyancy_force_n])
+    sign = 1.0 if run.direction == "right" else -1.0
+
+    commands = np.zeros(skeleton.getNumDofs())
+
+    def apply_forces(q, dq, omega_cmd):
+        rotation = kinematics.rotation_from_rotvec(q[:3])
+        wrench, traction, _ = contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * sr)
+        wrench[3:] += buoyancy_force
+        arm = rotation @ model.buoyancy_centre_body_m
+        wrench[:3] += np.cross(arm, buoyancy_force)
+        # The ground's pull on each belt loads its sprocket; the row carries the reaction.
+        axis_world = rotation @ model.sprocket_axis_body
+        load = -traction * sr
+        for body, torque in zip(sprocket_bodies, load):
+            body.setExtTorque(torque * axis_world)
+        wrench[:3] -= load.sum() * axis_world
+        commands[:6] = wrench
+        commands[6:] = omega_cmd
+        skeleton.setCommands(commands)
+        return rotation
+
+    # Settle on the ground with the sprockets held still.
+    zero = np.zeros(n_rows)
+    for _ in range(int(round(sim.settle_s / dt))):
+        apply_forces(skeleton.getPositions(), skeleton.getVelocities(), zero)
+        world.step()
+
+    q0 = skeleton.getPositions().copy()
+    rotation0 = kinematics.rotation_from_rotvec(q0[:3])
+    heading0 = float(kinematics.heading_deg(rotation0))
+    limit_s = run.effective_time_limit_s
+    max_steps = int(math.ceil(limit_s / dt))
+    recorder = _Recorder(skeleton.getNumDofs(), n_rows, capacity=min(max_steps + 1, 200_000))
+
+    status, reason = STATUS_TIME_LIMIT, f"time limit {limit_s:g} s reached"
+    theta = 0.0
+    heading_prev = heading0
+    progress_every = max(1, int(round(1.0 / dt)))
+    wall_start = time.perf_counter()
+    step = 0
+    for step in range(max_steps + 1):
+        t = step * dt
+        q = skeleton.getPositions()
+        dq = skeleton.getVelocities()
+        omega_cmd = steering.sprocket_speeds_rad_s(t, theta)
+        rotation = apply_forces(q, dq, omega_cmd)
+        forward = rotation[:, 1]
+        heading = math.degrees(math.atan2(forward[0], forward[1]))
+        theta += sign * kinematics.wrap_deg(heading - heading_prev)
+        heading_prev = heading
+        if not (math.isfinite(theta) and np.isfinite(q).all()):
+            status, reason = STATUS_FAILED, f"non-finite state at t={t:.3f} s"
+            break
+        if theta >= run.max_heading_deg:
+            recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
+            status, reason = STATUS_COMPLETED, ""
+            break
+        if step == max_steps:
+            recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
+            break
+        world.step()
+        impulses = skeleton.getJointConstraintImpulses()[6:]
+        recorder.add(t, q, dq, omega_cmd, impulses / dt, theta)
+        if progress is not None and step % progress_every == 0:
+            progress(theta, t)
+    wall_s = time.perf_counter() - wall_start
+
+    trajectory_full = _derive(recorder, q0, heading0, sign, sr)
+    samples = metrics.samples_table(
+        recorder.view("theta"), trajectory_full["x_m"].to_numpy(),
+        trajectory_full["y_m"].to_numpy(), run.radius_m, run.direction,
+        metrics.sample_angles_deg(run.max_heading_deg, run.theta_step_deg))
+    trajectory = _resample(trajectory_full, sim.output_rate_hz)
+    config = {"vehicle": asdict(vehicle), "ground": asdict(ground), "sim": asdict(sim),
+              "run": asdict(run), "steering": dict(steering_config or {"law": steering.name})}
+    return RunRecord(config=config, status=status, reason=reason,
+                     sim_time_s=float(recorder.view("t")[-1]) if recorder.n else 0.0,
+                     wall_s=wall_s, steps=step, trajectory=trajectory, samples=samples)
+
+
+def _derive(rec: _Recorder, q0: np.ndarray, heading0_deg: float, sign: float,
+            sprocket_radius_m: float) -> pd.DataFrame:
+    """Per-step time series in the start frame from the recorded generalised coordinates."""
+    q, dq = rec.view("q"), rec.view("dq")
+    rotations = kinematics.rotations_from_rotvecs(q[:, :3])
+    psi0 = math.radians(heading0_deg)
+    forward0 = np.array([math.sin(psi0), math.cos(psi0)])
+    right0 = np.array([math.cos(psi0), -math.sin(psi0)])
+    d = q[:, 3:5] - q0[3:5]
+    heading = kinematics.wrap_deg(kinematics.heading_deg(rotations) - heading0_deg)
+    columns = {
+        "t_s": rec.view("t"),
+        "x_m": d @ right0,
+        "y_m": d @ forward0,
+        "z_m": q[:, 5],
+        "heading_deg": heading,
+        "roll_deg": kinematics.roll_deg(rotations),
+        "pitch_deg": kinematics.pitch_deg(rotations),
+        "speed_m_s": np.hypot(dq[:, 3], dq[:, 4]),
+        # Heading grows clockwise (seen from above), so the yaw rate is -omega_z.
+        "yaw_rate_deg_s": -np.degrees(dq[:, 2]),
+        "theta_deg": rec.view("theta"),
+    }
+    cmd, torque = rec.view("cmd"), rec.view("torque")
+    for i in range(cmd.shape[1]):
+        columns[f"row_{i + 1}_cmd_rad_s"] = cmd[:, i]
+        columns[f"row_{i + 1}_actual_rad_s"] = dq[:, 6 + i]
+        columns[f"row_{i + 1}_torque_n_m"] = torque[:, i]
+    del sign, sprocket_radius_m
+    return pd.DataFrame(columns, columns=TRAJECTORY_COLUMNS)
+
+
+def _resample(full: pd.DataFrame, rate_hz: float) -> pd.DataFrame:
+    """The per-step series at the output rate: every step nearest a multiple of 1/rate,
+    plus the last step."""
+    t = full["t_s"].to_numpy()
+    if len(t) == 0:
+        return full
+    grid = np.arange(0.0, t[-1] + 1e-12, 1.0 / rate_hz)
+    idx = np.unique(np.append(np.clip(np.searchsorted(t, grid - 1e-9), 0, len(t) - 1), len(t) - 1))
+    return full.iloc[idx].reset_index(drop=True)

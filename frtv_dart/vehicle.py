@@ -1,0 +1,132 @@
+"""The FRTV as a DART multibody model.
+
+One free body for the rigidly joined device, frame and buoyancy module; four track-row
+bodies welded to it; four sprockets on revolute joints, servo-driven at the commanded angular
+velocity within a motor torque limit. The ground is not a DART body: the contact force element
+(``frtv_dart.contact``) applies the track-ground forces, so DART's collision and friction
+pyramid are not used at all.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import dartpy as dart
+import numpy as np
+
+from frtv_dart.params import GroundParams, VehicleParams
+
+GRAVITY_M_S2 = 9.81
+
+
+def row_name(i: int) -> str:
+    """Name of row i (1 = leftmost)."""
+    return f"row_{i}"
+
+
+def sprocket_name(i: int) -> str:
+    """Name of the sprocket of row i."""
+    return f"sprocket_{i}"
+
+
+@dataclass
+class FrtvModel:
+    """The DART world with the vehicle and what the simulation needs to drive it."""
+
+    world: dart.simulation.World
+    skeleton: dart.dynamics.Skeleton
+    frame: dart.dynamics.BodyNode
+    sprockets: list
+    sprocket_axis_body: np.ndarray
+    buoyancy_force_n: float
+    buoyancy_centre_body_m: np.ndarray
+    static_sinkage_m: float
+
+
+def _box_inertia(mass_kg: float, size_m) -> tuple[float, float, float]:
+    sx, sy, sz = size_m
+    return (mass_kg * (sy * sy + sz * sz) / 12.0, mass_kg * (sx * sx + sz * sz) / 12.0,
+            mass_kg * (sx * sx + sy * sy) / 12.0)
+
+
+def _translation(xyz) -> dart.math.Isometry3:
+    transform = dart.math.Isometry3()
+    transform.set_translation(np.asarray(xyz, dtype=float))
+    return transform
+
+
+def sprocket_position_body(vehicle: VehicleParams, i: int) -> np.ndarray:
+    """Sprocket centre of row i (1-based) in the body frame: at the rear, raised by SR."""
+    return np.array([vehicle.row_offsets_m[i - 1],
+                     -0.5 * vehicle.row_length_m + vehicle.sprocket_radius_m,
+                     vehicle.row_height_m - vehicle.sprocket_radius_m])
+
+
+def static_sinkage_m(vehicle: VehicleParams, ground: GroundParams) -> float:
+    """Penetration at which the contact points carry the underwater weight evenly."""
+    n_points = 4 * ground.points_along * ground.points_across
+    per_point_n = vehicle.underwater_weight_kg * GRAVITY_M_S2 / n_points
+    return (per_point_n / ground.stiffness_n_per_m_n) ** (1.0 / ground.exponent_n)
+
+
+def build_model(vehicle: VehicleParams, ground: GroundParams, dt_s: float) -> FrtvModel:
+    """Build the DART world holding the vehicle at rest at its static sinkage."""
+    skeleton = dart.dynamics.Skeleton("frtv")
+    joint_props = dart.dynamics.FreeJointProperties()
+    joint_props.mName = "frame_joint"
+    _, frame = skeleton.createFreeJointAndBodyNodePair(None, joint_props)
+    frame.setName("frame")
+    body_mass = vehicle.body_mass_kg
+    frame.setMass(body_mass)
+    frame.setLocalCOM(np.array([0.0, 0.0, vehicle.body_com_height_m]))
+    frame.setMomentOfInertia(*_box_inertia(body_mass, vehicle.body_size_m))
+
+    # Positive sprocket speed drives the vehicle forward (+y): the wheel spins about -x.
+    axis = np.array([-1.0, 0.0, 0.0])
+    row_size = (vehicle.track_width_m, vehicle.row_length_m, vehicle.row_height_m)
+    sprockets = []
+    for i, offset in enumerate(vehicle.row_offsets_m, start=1):
+        weld, row = skeleton.createWeldJointAndBodyNodePair(frame)
+        weld.setName(f"{row_name(i)}_joint")
+        weld.setTransformFromParentBodyNode(_translation([offset, 0.0, 0.5 * vehicle.row_height_m]))
+        row.setName(row_name(i))
+        row.setMass(vehicle.row_mass_kg)
+        row.setMomentOfInertia(*_box_inertia(vehicle.row_mass_kg, row_size))
+
+        revolute_props = dart.dynamics.RevoluteJointProperties()
+        revolute_props.mName = f"{sprocket_name(i)}_joint"
+        revolute_props.mAxis = axis
+        centre = sprocket_position_body(vehicle, i) - np.array([offset, 0.0, 0.5 * vehicle.row_height_m])
+        revolute_props.mT_ParentBodyToJoint = _translation(centre)
+        joint, sprocket = skeleton.createRevoluteJointAndBodyNodePair(row, revolute_props)
+        sprocket.setName(sprocket_name(i))
+        r = vehicle.sprocket_radius_m
+        m = vehicle.sprocket_mass_kg
+        sprocket.setMass(m)
+        sprocket.setMomentOfInertia(0.5 * m * r * r, 0.25 * m * r * r, 0.25 * m * r * r)
+        joint.setActuatorType(dart.dynamics.ActuatorType.SERVO)
+        joint.setForceUpperLimit(0, vehicle.max_motor_torque_n_m)
+        joint.setForceLowerLimit(0, -vehicle.max_motor_torque_n_m)
+        sprockets.append(joint)
+
+    world = dart.simulation.World()
+    world.setGravity(np.array([0.0, 0.0, -GRAVITY_M_S2]))
+    world.setTimeStep(dt_s)
+    world.addSkeleton(skeleton)
+
+    sinkage = static_sinkage_m(vehicle, ground)
+    buoyancy_n = (vehicle.total_mass_kg - vehicle.underwater_weight_kg) * GRAVITY_M_S2
+    return FrtvModel(world=world, skeleton=skeleton, frame=frame, sprockets=sprockets,
+                     sprocket_axis_body=axis, buoyancy_force_n=buoyancy_n,
+                     buoyancy_centre_body_m=np.array([0.0, 0.0, vehicle.buoyancy_centre_height_m]),
+                     static_sinkage_m=sinkage)
+
+
+def place(model: FrtvModel, heading_deg: float) -> None:
+    """Put the vehicle at rest at the world origin facing ``heading_deg``, at static sinkage."""
+    q = np.zeros(model.skeleton.getNumDofs())
+    q[2] = -math.radians(heading_deg)
+    q[5] = -model.static_sinkage_m
+    model.skeleton.setPositions(q)
+    model.skeleton.setVelocities(np.zeros_like(q))

@@ -1,0 +1,1 @@
+"""The frtv-dart Hydra application: ``python -m pipeline``."""

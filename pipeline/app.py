@@ -1,0 +1,64 @@
+"""Hydra entry point: compose the config, check it, dispatch to a stage."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from frtv_dart.params import ConfigError
+from pipeline import config
+
+CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+_HYDRA_OWN = {".hydra"}
+
+
+def _output_dir() -> Path:
+    return Path(HydraConfig.get().runtime.output_dir)
+
+
+def _discard_hydra_files(out_dir: Path) -> None:
+    """Remove what Hydra wrote for a refused job, if that is all the folder holds."""
+    if not out_dir.is_dir():
+        return
+    entries = list(out_dir.iterdir())
+    if all(e.name in _HYDRA_OWN or e.suffix == ".log" for e in entries):
+        for entry in entries:
+            shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+        try:
+            out_dir.rmdir()
+        except OSError:
+            pass
+
+
+def run_stage(cfg: DictConfig, out_dir: Path):
+    """Validate the whole config for the chosen stage, then run it."""
+    stage = config.check_stage(cfg)
+    if stage == "simulate":
+        from pipeline.stages import simulate
+        settings = config.run_settings(cfg)
+        return simulate.main(settings, out_dir)
+    raise AssertionError(stage)
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
+def main(cfg: DictConfig):
+    """``python -m pipeline [stage=...] [overrides]``."""
+    out_dir = _output_dir()
+    try:
+        return run_stage(cfg, out_dir)
+    except ConfigError as exc:
+        _discard_hydra_files(out_dir)
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        sys.exit(2)
+
+
+def entry() -> None:
+    """Console-script entry."""
+    config.register()
+    config.register_resolvers()
+    main()

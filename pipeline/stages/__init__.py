@@ -1,0 +1,1 @@
+"""Stages: read config, call the core, write files."""

@@ -1,0 +1,33 @@
+"""Shared fixtures: the repository's paths and the real composed config."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from pipeline import config as app_config
+
+ROOT = Path(__file__).resolve().parent.parent
+CONF_DIR = ROOT / "conf"
+REFERENCE = ROOT / "data" / "reference"
+
+
+def compose_config(overrides=()):
+    """The real config tree, composed as the CLI would with these overrides."""
+    app_config.register()
+    app_config.register_resolvers()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def pipeline_command(*overrides: str) -> list[str]:
+    """The CLI as a user types it, run with this interpreter."""
+    return [sys.executable, "-m", "pipeline", *overrides]
+
+
+@pytest.fixture
+def compose_cfg():
+    return compose_config

@@ -1,0 +1,102 @@
+"""The DART model: named parts, masses, buoyancy and the contact law's own properties."""
+
+import numpy as np
+from numpy.testing import assert_allclose
+
+from frtv_dart import contact, kinematics
+from frtv_dart.params import GroundParams, SimParams, VehicleParams
+from frtv_dart.vehicle import GRAVITY_M_S2, build_model, place
+
+
+def test_every_body_and_joint_is_named_and_found_by_name():
+    vehicle, ground = VehicleParams(), GroundParams()
+    model = build_model(vehicle, ground, 0.005)
+    sk = model.skeleton
+    names = {sk.getBodyNode(i).getName() for i in range(sk.getNumBodyNodes())}
+    assert names == {"frame"} | {f"row_{i}" for i in range(1, 5)} | {f"sprocket_{i}" for i in range(1, 5)}
+    joints = {sk.getJoint(i).getName() for i in range(sk.getNumJoints())}
+    assert joints == {"frame_joint"} | {f"row_{i}_joint" for i in range(1, 5)} | {
+        f"sprocket_{i}_joint" for i in range(1, 5)}
+    for name in names:
+        assert sk.getBodyNode(name) is not None
+
+
+def test_inertia_is_that_of_the_full_mass():
+    model = build_model(VehicleParams(), GroundParams(), 0.005)
+    assert_allclose(model.skeleton.getMass(), 25000.0)
+
+
+def test_ground_carries_the_underwater_weight_at_rest():
+    vehicle, ground, sim = VehicleParams(), GroundParams(), SimParams()
+    model = build_model(vehicle, ground, sim.dt_s)
+    place(model, 0.0)
+    element = contact.TrackContact(vehicle, ground)
+    buoy = np.array([0.0, 0.0, model.buoyancy_force_n])
+    for _ in range(400):
+        q, dq = model.skeleton.getPositions(), model.skeleton.getVelocities()
+        rotation = kinematics.rotation_from_rotvec(q[:3])
+        wrench, _, fn = element.evaluate(rotation, q[3:6], dq[:3], dq[3:6], np.zeros(4))
+        wrench[3:] += buoy
+        wrench[:3] += np.cross(rotation @ model.buoyancy_centre_body_m, buoy)
+        cmd = np.zeros(model.skeleton.getNumDofs())
+        cmd[:6] = wrench
+        model.skeleton.setCommands(cmd)
+        model.world.step()
+    assert_allclose(fn.sum(), vehicle.underwater_weight_kg * GRAVITY_M_S2, rtol=1e-3)
+    rotation = kinematics.rotation_from_rotvec(q[:3])
+    # Laterally symmetric, so no roll; the rear sprockets pitch it only slightly.
+    assert abs(kinematics.roll_deg(rotation)) < 1e-6
+    assert abs(kinematics.pitch_deg(rotation)) < 0.1
+
+
+def test_friction_curve_shape():
+    g = GroundParams()
+    v = np.array([0.0, g.static_speed_m_s, 0.5 * (g.static_speed_m_s + g.dynamic_speed_m_s),
+                  g.dynamic_speed_m_s, 10.0])
+    mu = contact.friction_coefficient(v, g)
+    assert mu[0] == 0.0
+    assert_allclose(mu[[1, 3, 4]], [g.mu_static, g.mu_dynamic, g.mu_dynamic])
+    assert g.mu_dynamic < mu[2] < g.mu_static
+    dense = np.linspace(0, 0.3, 3001)
+    jumps = np.abs(np.diff(contact.friction_coefficient(dense, g)))
+    assert jumps.max() < 0.01  # continuous
+
+
+def test_normal_force_law():
+    g = GroundParams()
+    assert contact.normal_force(np.array([-0.01]), np.array([1.0]), g)[0] == 0.0
+    d = 0.003
+    assert_allclose(contact.normal_force(np.array([d]), np.array([0.0]), g),
+                    g.stiffness_n_per_m_n * d ** g.exponent_n)
+    deep = 10 * g.damping_depth_m
+    f = contact.normal_force(np.array([deep, deep]), np.array([0.0, 0.1]), g)
+    assert_allclose(f[1] - f[0], g.damping_max_n_s_per_m * 0.1)
+    # Leaving the ground fast never pulls the vehicle down.
+    assert contact.normal_force(np.array([1e-4]), np.array([-10.0]), g)[0] == 0.0
+
+
+def test_friction_is_isotropic_in_the_ground_plane():
+    vehicle, ground = VehicleParams(), GroundParams()
+    element = contact.TrackContact(vehicle, ground)
+    slip = np.array([0.03, 0.0, 0.0])
+    forces = []
+    for yaw in np.radians([0.0, 30.0, 45.0, 90.0, 200.0]):
+        rotation = kinematics.rotation_from_rotvec(np.array([0.0, 0.0, yaw]))
+        direction = rotation @ slip
+        wrench, _, _ = element.evaluate(rotation, np.array([0, 0, -0.003]), np.zeros(3),
+                                        direction, np.zeros(4))
+        forces.append(rotation.T @ wrench[3:])
+    assert_allclose(forces, np.tile(forces[0], (len(forces), 1)), rtol=1e-9, atol=1e-6)
+    assert forces[0][0] < 0  # opposes the slip
+
+
+def test_contact_points_cover_each_row_patch():
+    vehicle = VehicleParams()
+    ground = GroundParams(points_along=16, points_across=2)
+    pts = contact.contact_points_body(vehicle, ground)
+    assert pts.shape == (4 * 32, 3)
+    for i, offset in enumerate(vehicle.row_offsets_m):
+        row = pts[32 * i: 32 * (i + 1)]
+        assert_allclose(row[:, 0].mean(), offset)
+        assert_allclose(row[:, 1].mean(), 0.0, atol=1e-12)
+        assert row[:, 1].max() < vehicle.track_contact_length_m / 2
