@@ -70,6 +70,35 @@ def roll_deg(rotations: np.ndarray) -> np.ndarray:
     return np.degrees(np.arcsin(np.clip(-rotations[..., 2, 0], -1.0, 1.0)))
 
 
+def quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
+    """Unit quaternions (n, 4) as x, y, z, w of rotation matrices (n, 3, 3), w >= 0."""
+    m = np.asarray(rotations, dtype=float)
+    trace = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    # Four candidate forms; each is accurate where its divisor is largest.
+    cand = np.stack([
+        np.stack([m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1],
+                  1.0 + trace], axis=1),
+        np.stack([1.0 + m[:, 0, 0] - m[:, 1, 1] - m[:, 2, 2], m[:, 0, 1] + m[:, 1, 0],
+                  m[:, 0, 2] + m[:, 2, 0], m[:, 2, 1] - m[:, 1, 2]], axis=1),
+        np.stack([m[:, 0, 1] + m[:, 1, 0], 1.0 + m[:, 1, 1] - m[:, 0, 0] - m[:, 2, 2],
+                  m[:, 1, 2] + m[:, 2, 1], m[:, 0, 2] - m[:, 2, 0]], axis=1),
+        np.stack([m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1],
+                  1.0 + m[:, 2, 2] - m[:, 0, 0] - m[:, 1, 1], m[:, 1, 0] - m[:, 0, 1]], axis=1),
+    ], axis=1)
+    best = np.argmax(np.stack([trace, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1), axis=1)
+    q = cand[np.arange(len(m)), best]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return q * np.where(q[:, 3:4] < 0, -1.0, 1.0)
+
+
+def start_frame_rotation(heading0_deg: float) -> np.ndarray:
+    """Columns: the start frame's x (right), y (initial heading) and z (up) in the world."""
+    psi = math.radians(heading0_deg)
+    return np.array([[math.cos(psi), math.sin(psi), 0.0],
+                     [-math.sin(psi), math.cos(psi), 0.0],
+                     [0.0, 0.0, 1.0]])
+
+
 def wrap_deg(angle_deg: float) -> float:
     """Angle wrapped into [-180, 180) deg."""
     return (angle_deg + 180.0) % 360.0 - 180.0

@@ -12,7 +12,7 @@ STATUS_FAILED = "failed"
 
 TRAJECTORY_COLUMNS = (
     ["t_s", "x_m", "y_m", "z_m", "heading_deg", "roll_deg", "pitch_deg", "speed_m_s",
-     "yaw_rate_deg_s", "theta_deg"]
+     "yaw_rate_deg_s", "theta_deg", "qx", "qy", "qz", "qw"]
     + [f"row_{i}_{what}" for i in range(1, 5)
        for what in ("cmd_rad_s", "actual_rad_s", "torque_n_m")]
 )

@@ -143,7 +143,7 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
             progress(theta, t)
     wall_s = time.perf_counter() - wall_start
 
-    trajectory_full = _derive(recorder, q0, heading0, sign, sr)
+    trajectory_full = _derive(recorder, q0, heading0)
     samples = metrics.samples_table(
         recorder.view("theta"), trajectory_full["x_m"].to_numpy(),
         trajectory_full["y_m"].to_numpy(), run.radius_m, run.direction,
@@ -156,20 +156,18 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
                      wall_s=wall_s, steps=step, trajectory=trajectory, samples=samples)
 
 
-def _derive(rec: _Recorder, q0: np.ndarray, heading0_deg: float, sign: float,
-            sprocket_radius_m: float) -> pd.DataFrame:
+def _derive(rec: _Recorder, q0: np.ndarray, heading0_deg: float) -> pd.DataFrame:
     """Per-step time series in the start frame from the recorded generalised coordinates."""
     q, dq = rec.view("q"), rec.view("dq")
     rotations = kinematics.rotations_from_rotvecs(q[:, :3])
-    psi0 = math.radians(heading0_deg)
-    forward0 = np.array([math.sin(psi0), math.cos(psi0)])
-    right0 = np.array([math.cos(psi0), -math.sin(psi0)])
+    start = kinematics.start_frame_rotation(heading0_deg)
     d = q[:, 3:5] - q0[3:5]
+    quat = kinematics.quaternions_xyzw(start.T @ rotations)
     heading = kinematics.wrap_deg(kinematics.heading_deg(rotations) - heading0_deg)
     columns = {
         "t_s": rec.view("t"),
-        "x_m": d @ right0,
-        "y_m": d @ forward0,
+        "x_m": d @ start[:2, 0],
+        "y_m": d @ start[:2, 1],
         "z_m": q[:, 5],
         "heading_deg": heading,
         "roll_deg": kinematics.roll_deg(rotations),
@@ -178,13 +176,13 @@ def _derive(rec: _Recorder, q0: np.ndarray, heading0_deg: float, sign: float,
         # Heading grows clockwise (seen from above), so the yaw rate is -omega_z.
         "yaw_rate_deg_s": -np.degrees(dq[:, 2]),
         "theta_deg": rec.view("theta"),
+        "qx": quat[:, 0], "qy": quat[:, 1], "qz": quat[:, 2], "qw": quat[:, 3],
     }
     cmd, torque = rec.view("cmd"), rec.view("torque")
     for i in range(cmd.shape[1]):
         columns[f"row_{i + 1}_cmd_rad_s"] = cmd[:, i]
         columns[f"row_{i + 1}_actual_rad_s"] = dq[:, 6 + i]
         columns[f"row_{i + 1}_torque_n_m"] = torque[:, i]
-    del sign, sprocket_radius_m
     return pd.DataFrame(columns, columns=TRAJECTORY_COLUMNS)
 
 

@@ -100,3 +100,19 @@ def test_contact_points_cover_each_row_patch():
         assert_allclose(row[:, 0].mean(), offset)
         assert_allclose(row[:, 1].mean(), 0.0, atol=1e-12)
         assert row[:, 1].max() < vehicle.track_contact_length_m / 2
+
+
+def test_quaternions_round_trip_rotations():
+    rng = np.random.default_rng(1)
+    rotvecs = rng.normal(size=(50, 3)) * 2.0
+    rotations = kinematics.rotations_from_rotvecs(rotvecs)
+    q = kinematics.quaternions_xyzw(rotations)
+    x, y, z, w = q.T
+    back = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=1)
+    assert_allclose(back, rotations, atol=1e-12)
+    for rv, rot in zip(rotvecs[:5], rotations[:5]):
+        assert_allclose(kinematics.rotation_from_rotvec(rv), rot, atol=1e-12)
