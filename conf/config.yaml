@@ -5,9 +5,14 @@ defaults:
   - ground: hard
   - steering: basic
   - sim: default
+  - log: default
   - _self_
 
-stage: simulate
+stage: simulate   # simulate | index
+resume: true      # skip a run whose folder already holds it, complete, with the same config
+
+index:
+  source: null    # stage=index: the sweep directory to index
 
 # One commanded turn. The study's conditions: V_n = 0.7 m/s, R = 30, 40, 50, 60 m, right turn.
 run:
@@ -23,8 +28,20 @@ run:
 hydra:
   job:
     chdir: false
+    # A run's folder is named by its law, direction, radius and speed, plus any other setting
+    # given on the command line (so that sweeping over it never puts two runs in one folder).
+    config:
+      override_dirname:
+        kv_sep: "-"
+        item_sep: "_"
+        exclude_keys: [stage, steering, steering.coefficients, run.radius_m, run.speed_m_s,
+                       run.direction, log, log.mcap, log.rerun, log.rate_hz, index.source, resume,
+                       hydra/launcher, hydra.launcher.n_jobs]
+  callbacks:
+    sweep_index:
+      _target_: pipeline.callbacks.SweepIndex
   run:
-    dir: outputs/runs/${steering.law}_${run.direction}_r${num:${run.radius_m}}_v${num:${run.speed_m_s}}
+    dir: outputs/runs/${run_name:${steering.law},${run.direction},${run.radius_m},${run.speed_m_s},${hydra:job.override_dirname}}
   sweep:
     dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${steering.law}_${run.direction}_r${num:${run.radius_m}}_v${num:${run.speed_m_s}}
+    subdir: ${run_name:${steering.law},${run.direction},${run.radius_m},${run.speed_m_s},${hydra:job.override_dirname}}

@@ -151,9 +151,19 @@ class SimParams:
     dt_s: float = 0.005
     settle_s: float = 0.5
     output_rate_hz: float = 20.0
+    max_tilt_deg: float = 30.0
+    max_sinkage_m: float = 0.5
+    max_speed_factor: float = 3.0
+    stall_window_s: float = 10.0
 
     def __post_init__(self) -> None:
         p = "sim"
+        _require(_is_number(self.max_tilt_deg) and 0 < self.max_tilt_deg < 90,
+                 f"{p}.max_tilt_deg", self.max_tilt_deg, "in (0, 90) deg")
+        _positive(f"{p}.max_sinkage_m", self.max_sinkage_m)
+        _require(_is_number(self.max_speed_factor) and self.max_speed_factor > 1,
+                 f"{p}.max_speed_factor", self.max_speed_factor, "a number > 1")
+        _positive(f"{p}.stall_window_s", self.stall_window_s)
         _require(_is_number(self.dt_s) and 0 < self.dt_s <= 0.02, f"{p}.dt_s", self.dt_s,
                  "in (0, 0.02] s")
         _non_negative(f"{p}.settle_s", self.settle_s)

@@ -114,6 +114,7 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
     theta = 0.0
     heading_prev = heading0
     progress_every = max(1, int(round(1.0 / dt)))
+    watch = _Watchdog(sim, run, dt)
     wall_start = time.perf_counter()
     step = 0
     for step in range(max_steps + 1):
@@ -126,9 +127,12 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
         heading = math.degrees(math.atan2(forward[0], forward[1]))
         theta += sign * kinematics.wrap_deg(heading - heading_prev)
         heading_prev = heading
-        if not (math.isfinite(theta) and np.isfinite(q).all()):
-            status, reason = STATUS_FAILED, f"non-finite state at t={t:.3f} s"
-            break
+        if step % watch.every == 0:
+            fault = watch.check(t, q, dq, rotation)
+            if fault:
+                recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
+                status, reason = STATUS_FAILED, fault
+                break
         if theta >= run.max_heading_deg:
             recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
             status, reason = STATUS_COMPLETED, ""
@@ -154,6 +158,45 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
     return RunRecord(config=config, status=status, reason=reason,
                      sim_time_s=float(recorder.view("t")[-1]) if recorder.n else 0.0,
                      wall_s=wall_s, steps=step, trajectory=trajectory, samples=samples)
+
+
+class _Watchdog:
+    """Stops a run whose physics went wrong, checked every 0.1 s of simulated time."""
+
+    def __init__(self, sim: SimParams, run: RunParams, dt: float) -> None:
+        self.every = max(1, int(round(0.1 / dt)))
+        self.sim = sim
+        self.run = run
+        self.max_speed = sim.max_speed_factor * run.speed_m_s + 0.5
+        self.sin_tilt = math.sin(math.radians(sim.max_tilt_deg))
+        self.z0 = None
+        self.history: list[tuple[float, float, float]] = []
+
+    def check(self, t: float, q: np.ndarray, dq: np.ndarray, rotation: np.ndarray) -> str:
+        """Empty when all is well, else why the run fails."""
+        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+            return f"non-finite state at t={t:.2f} s"
+        if self.z0 is None:
+            self.z0 = q[5]
+        # rotation[2, 0] and rotation[2, 1]: how far the right and forward axes left the plane.
+        if abs(rotation[2, 0]) > self.sin_tilt or abs(rotation[2, 1]) > self.sin_tilt:
+            return f"tipped past sim.max_tilt_deg={self.sim.max_tilt_deg:g} at t={t:.2f} s"
+        if self.z0 - q[5] > self.sim.max_sinkage_m:
+            return f"sank more than sim.max_sinkage_m={self.sim.max_sinkage_m:g} at t={t:.2f} s"
+        speed = math.hypot(dq[3], dq[4])
+        if speed > self.max_speed:
+            return f"speed ran away to {speed:.2f} m/s at t={t:.2f} s"
+        self.history.append((t, q[3], q[4]))
+        window = self.sim.stall_window_s
+        start = self.run.ramp_s
+        if t >= start + window:
+            while self.history and self.history[0][0] < t - window:
+                self.history.pop(0)
+            t0, x0, y0 = self.history[0]
+            moved = math.hypot(q[3] - x0, q[4] - y0)
+            if moved < 0.05 * self.run.speed_m_s * (t - t0):
+                return f"no progress: {moved:.2f} m in the last {t - t0:.1f} s at t={t:.2f} s"
+        return ""
 
 
 def _derive(rec: _Recorder, q0: np.ndarray, heading0_deg: float) -> pd.DataFrame:

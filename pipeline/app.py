@@ -41,7 +41,10 @@ def run_stage(cfg: DictConfig, out_dir: Path):
     if stage == "simulate":
         from pipeline.stages import simulate
         settings = config.run_settings(cfg)
-        return simulate.main(settings, out_dir)
+        return simulate.main(settings, out_dir, resume=bool(cfg.resume))
+    if stage == "index":
+        from pipeline.stages import index
+        return index.main(cfg.index.source)
     raise AssertionError(stage)
 
 

@@ -33,4 +33,18 @@ def test_simulate_stage_writes_its_three_files(tmp_path):
     assert summary["config"]["run"]["radius_m"] == 30.0
     assert summary["config"]["steering"]["law"] == "basic"
     assert np.isclose(summary["sim_time_s"], traj["t_s"].iloc[-1])
+    assert summary["files"] == {"trajectory": "trajectory.parquet", "samples": "samples.csv",
+                                "mcap": "run.mcap", "rerun": "run.rrd"}
+    assert (out / "run.mcap").stat().st_size > 0 and (out / "run.rrd").stat().st_size > 0
     assert not list(out.glob(".*.partial"))
+
+
+def test_logs_can_be_switched_off_per_format(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run(pipeline_command("run.max_heading_deg=5", "log.mcap=false",
+                                           f"hydra.run.dir={out}"),
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "run.rrd").is_file() and not (out / "run.mcap").exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert "mcap" not in summary["files"] and summary["files"]["rerun"] == "run.rrd"

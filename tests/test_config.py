@@ -71,3 +71,28 @@ def test_cli_refuses_a_non_numeric_speed_naming_it(tmp_path: Path):
     assert proc.returncode != 0
     assert "run.speed_m_s" in proc.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_cluster_launcher_configs_compose():
+    from hydra import compose, initialize_config_dir
+
+    app_config.register()
+    app_config.register_resolvers()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=slurm"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("SlurmLauncher")
+    assert launcher.cpus_per_task == 1 and launcher.timeout_min == 30
+
+
+def test_ray_launcher_config_composes_when_the_plugin_is_installed():
+    pytest.importorskip("hydra_plugins.hydra_ray_launcher")
+    from hydra import compose, initialize_config_dir
+
+    app_config.register()
+    app_config.register_resolvers()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=ray_cluster"],
+                      return_hydra_config=True)
+    assert cfg.hydra.launcher.ray.init.address == "auto"

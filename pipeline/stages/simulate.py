@@ -1,20 +1,21 @@
-"""Simulate stage: one turn into the job's output directory."""
+"""Simulate stage: one turn into the job's output directory, logged, resumable."""
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict
 from pathlib import Path
 
-from frtv_dart.record import RunRecord
+import pandas as pd
+
+from frtv_dart.record import STATUS_FAILED, TRAJECTORY_COLUMNS, RunRecord
+from frtv_dart.metrics import SAMPLE_COLUMNS
 from frtv_dart.simulate import simulate
 from frtv_dart.steering import BasicSteering
+from pipeline import progress, runs
 from pipeline.config import RunSettings
-from pipeline.files import write_csv, write_json, write_parquet
-
-TRAJECTORY_FILE = "trajectory.parquet"
-SAMPLES_FILE = "samples.csv"
-SUMMARY_FILE = "summary.json"
+from pipeline.files import atomic_path, write_csv, write_json, write_parquet
 
 
 def make_steering(settings: RunSettings):
@@ -22,13 +23,32 @@ def make_steering(settings: RunSettings):
     return BasicSteering(settings.vehicle, settings.run)
 
 
-def run_simulation(settings: RunSettings) -> RunRecord:
-    """Simulate the configured turn (pure: no files)."""
-    return simulate(settings.vehicle, settings.ground, settings.sim, settings.run,
-                    make_steering(settings), steering_config=asdict(settings.steering))
+def record_config(settings: RunSettings) -> dict:
+    """The resolved config a run's record carries (what its identity hash is taken of)."""
+    return {"vehicle": asdict(settings.vehicle), "ground": asdict(settings.ground),
+            "sim": asdict(settings.sim), "run": asdict(settings.run),
+            "steering": asdict(settings.steering), "log": asdict(settings.log)}
 
 
-def summary_of(record: RunRecord) -> dict:
+def run_simulation(settings: RunSettings, progress_cb=None) -> RunRecord:
+    """Simulate the configured turn (pure: no files). A model failure becomes a failed record."""
+    config = record_config(settings)
+    start = time.perf_counter()
+    try:
+        record = simulate(settings.vehicle, settings.ground, settings.sim, settings.run,
+                          make_steering(settings), steering_config=config["steering"],
+                          progress=progress_cb)
+    except Exception as exc:  # a broken run must not stop the sweep it belongs to
+        return RunRecord(config=config, status=STATUS_FAILED,
+                         reason=f"{type(exc).__name__}: {exc}", sim_time_s=0.0,
+                         wall_s=time.perf_counter() - start, steps=0,
+                         trajectory=pd.DataFrame(columns=TRAJECTORY_COLUMNS),
+                         samples=pd.DataFrame(columns=SAMPLE_COLUMNS))
+    record.config = config
+    return record
+
+
+def summary_of(record: RunRecord, files: dict[str, str], log_wall_s: float) -> dict:
     """What summary.json holds for a run."""
     def finite(value: float):
         return value if math.isfinite(value) else None
@@ -38,24 +58,77 @@ def summary_of(record: RunRecord) -> dict:
         "reason": record.reason,
         "sim_time_s": record.sim_time_s,
         "wall_s": record.wall_s,
+        "log_wall_s": log_wall_s,
         "steps": record.steps,
         "error_mm": {f"{row.theta_deg:g}": finite(row.error_mm)
                      for row in record.samples.itertuples()},
+        "error_pct": {f"{row.theta_deg:g}": finite(row.error_pct)
+                      for row in record.samples.itertuples()},
+        "files": files,
+        "config_hash": runs.config_hash(record.config),
         "config": record.config,
     }
 
 
-def write_run(record: RunRecord, out_dir: Path) -> None:
+def load_sinks(log) -> dict:
+    """The enabled sinks' writers, imported once up front (rerun's import alone takes ~0.3 s)."""
+    sinks = {}
+    if log.mcap:
+        from pipeline.sinks.mcap_sink import write_mcap
+        sinks["mcap"] = write_mcap
+    if log.rerun:
+        from pipeline.sinks.rerun_sink import write_rrd
+        sinks["rerun"] = write_rrd
+    return sinks
+
+
+def _write_logs(record: RunRecord, out_dir: Path, log, sinks: dict) -> dict[str, str]:
+    files = {}
+    if "mcap" in sinks:
+        with atomic_path(out_dir / runs.MCAP_FILE) as tmp, open(tmp, "wb") as stream:
+            sinks["mcap"](record, stream, rate_hz=log.rate_hz)
+        files["mcap"] = runs.MCAP_FILE
+    if "rerun" in sinks:
+        with atomic_path(out_dir / runs.RRD_FILE) as tmp:
+            sinks["rerun"](record, tmp, rate_hz=log.rate_hz, recording_name=out_dir.name)
+        files["rerun"] = runs.RRD_FILE
+    return files
+
+
+def clear_outputs(out_dir: Path) -> None:
+    """Remove a previous run's outputs, summary first, so no mix of old and new can look whole."""
+    for name in (runs.SUMMARY_FILE,) + runs.OUTPUT_FILES:
+        (out_dir / name).unlink(missing_ok=True)
+
+
+def write_run(record: RunRecord, out_dir: Path, log, sinks: dict | None = None) -> dict:
     """Write a run's files; summary.json goes last, so its presence marks a whole run."""
+    sinks = load_sinks(log) if sinks is None else sinks
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_parquet(out_dir / TRAJECTORY_FILE, record.trajectory)
-    write_csv(out_dir / SAMPLES_FILE, record.samples)
-    write_json(out_dir / SUMMARY_FILE, summary_of(record))
+    files = {"trajectory": runs.TRAJECTORY_FILE, "samples": runs.SAMPLES_FILE}
+    write_parquet(out_dir / runs.TRAJECTORY_FILE, record.trajectory)
+    write_csv(out_dir / runs.SAMPLES_FILE, record.samples)
+    start = time.perf_counter()
+    if record.status != STATUS_FAILED:
+        files.update(_write_logs(record, out_dir, log, sinks))
+    log_wall_s = time.perf_counter() - start
+    summary = summary_of(record, files, log_wall_s)
+    write_json(out_dir / runs.SUMMARY_FILE, summary)
+    return summary
 
 
-def main(settings: RunSettings, out_dir: Path) -> RunRecord:
-    """Run the stage: simulate, write, and print the one-line result."""
-    record = run_simulation(settings)
-    write_run(record, out_dir)
-    print(record.summary_line(), flush=True)
+def main(settings: RunSettings, out_dir: Path, resume: bool = True) -> RunRecord:
+    """Run the stage: skip a complete identical run, else simulate, write, print one line."""
+    head = progress.prefix()
+    expected = runs.config_hash(record_config(settings))
+    if resume and runs.is_complete(out_dir, expected):
+        record = runs.load_run(out_dir, with_trajectory=False)
+        print(f"{head}{out_dir.name}: skipped, complete with the same config "
+              f"({record.status})", flush=True)
+        return record
+    clear_outputs(out_dir)
+    sinks = load_sinks(settings.log)
+    record = run_simulation(settings, progress.RunProgress(out_dir.name, settings.run.max_heading_deg))
+    write_run(record, out_dir, settings.log, sinks)
+    print(f"{head}{out_dir.name}: {record.summary_line()}", flush=True)
     return record

@@ -1,0 +1,90 @@
+"""What every sink logs the same way: which rows, the vehicle's boxes, the paths.
+
+Frames: "world" is the run's start frame (origin at the start, +x right of the initial
+heading, +y along it, +z up); "vehicle" is the body frame (origin at the plan centre on the
+track-ground plane, +x right, +y forward, +z up). Entity paths and MCAP topics share one tree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from frtv_dart import metrics
+from frtv_dart.record import RunRecord
+
+WORLD = "world"
+VEHICLE = "world/vehicle"
+ROW = "world/vehicle/row_{i}"
+ACTUAL_PATH = "world/paths/actual"
+IDEAL_PATH = "world/paths/ideal"
+SAMPLES = "world/samples"
+PLOTS = "plots"
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box in the vehicle frame: centre and full size, metres."""
+
+    name: str
+    centre_m: tuple[float, float, float]
+    size_m: tuple[float, float, float]
+
+
+def log_rows(trajectory: pd.DataFrame, rate_hz: float | None) -> pd.DataFrame:
+    """The trajectory rows to log: all of them, or the ones nearest each 1/rate_hz tick."""
+    if rate_hz is None or len(trajectory) == 0:
+        return trajectory
+    t = trajectory["t_s"].to_numpy()
+    grid = np.arange(0.0, t[-1] + 1e-12, 1.0 / rate_hz)
+    idx = np.unique(np.append(np.clip(np.searchsorted(t, grid - 1e-9), 0, len(t) - 1), len(t) - 1))
+    return trajectory.iloc[idx].reset_index(drop=True)
+
+
+def body_box(config: dict) -> Box:
+    """The device + frame + buoyancy module, sitting on the rows."""
+    v = config["vehicle"]
+    sx, sy, sz = v["body_size_m"]
+    return Box("body", (0.0, 0.0, v["row_height_m"] + 0.5 * sz), (sx, sy, sz))
+
+
+def row_boxes(config: dict) -> list[Box]:
+    """Rows 1-4 (left to right), each centred on its own frame (see ``row_origin_m``)."""
+    v = config["vehicle"]
+    return [Box(f"row_{i}", (0.0, 0.0, 0.0), (v["track_width_m"], v["row_length_m"], v["row_height_m"]))
+            for i in range(1, len(v["row_offsets_m"]) + 1)]
+
+
+def row_origin_m(config: dict, i: int) -> tuple[float, float, float]:
+    """Origin of row i's frame in the vehicle frame (the row body's centre)."""
+    v = config["vehicle"]
+    return (float(v["row_offsets_m"][i - 1]), 0.0, 0.5 * v["row_height_m"])
+
+
+def ideal_path_m(config: dict, n: int = 200) -> np.ndarray:
+    """The target circle from the start to the maximum heading, (n, 3) in the world frame."""
+    run = config["run"]
+    theta = np.radians(np.linspace(0.0, run["max_heading_deg"], n))
+    x, y = metrics.ideal_point_m(theta, run["radius_m"], run["direction"])
+    return np.column_stack([x, y, np.zeros(n)])
+
+
+def actual_path_m(trajectory: pd.DataFrame) -> np.ndarray:
+    """The vehicle centre's path, (n, 3) in the world frame."""
+    return trajectory[["x_m", "y_m", "z_m"]].to_numpy(dtype=float)
+
+
+def sample_points_m(record: RunRecord) -> np.ndarray:
+    """The theta sample positions, (k, 3) in the world frame."""
+    s = record.samples
+    return np.column_stack([s["x_mm"] / 1000.0, s["y_mm"] / 1000.0, np.zeros(len(s))])
+
+
+def error_series_mm(record: RunRecord, trajectory: pd.DataFrame) -> np.ndarray:
+    """The study's error at every logged row (distance to the ideal point at its theta)."""
+    run = record.config["run"]
+    return 1000.0 * metrics.position_error(trajectory["x_m"], trajectory["y_m"],
+                                           np.radians(trajectory["theta_deg"]), run["radius_m"],
+                                           run["direction"])

@@ -1,0 +1,108 @@
+"""Hydra multiruns: folders named by parameters, launchers, the sweep index, resuming."""
+
+import json
+import subprocess
+
+import pandas as pd
+import pytest
+
+from tests.conftest import ROOT, pipeline_command
+
+FAST = ["run.max_heading_deg=5", "sim.output_rate_hz=10"]
+
+
+def sweep(sweep_dir, *overrides, check=True):
+    proc = subprocess.run(pipeline_command("-m", "stage=simulate", *FAST, *overrides,
+                                           f"hydra.sweep.dir={sweep_dir}"),
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    if check:
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc
+
+
+def job_lines(proc):
+    return [line for line in proc.stdout.splitlines() if line.startswith("[")
+            and "/" in line.split("]")[0]]
+
+
+def test_sweep_runs_one_job_per_combination_named_by_parameters(tmp_path):
+    proc = sweep(tmp_path, "log=off", "run.radius_m=30,40", "run.speed_m_s=0.5,0.7")
+    names = sorted(p.name for p in tmp_path.iterdir() if p.is_dir() and not p.name.startswith("."))
+    expected = [f"basic_right_r{r}_v{v}_run.max_heading_deg-5_sim.output_rate_hz-10"
+                for r in (30, 40) for v in (0.5, 0.7)]
+    assert names == expected
+    lines = job_lines(proc)
+    assert len(lines) == 4
+    assert {line.split("]")[0] + "]" for line in lines} == {f"[{k}/4]" for k in range(1, 5)}
+    assert all("completed" in line and "s wall" in line for line in lines)
+
+    index = pd.read_parquet(tmp_path / "runs.parquet")
+    assert len(index) == 4 and set(index["status"]) == {"completed"}
+    assert sorted(zip(index["radius_m"], index["speed_m_s"])) == [
+        (30.0, 0.5), (30.0, 0.7), (40.0, 0.5), (40.0, 0.7)]
+    assert index["error_mm_5"].notna().all() and (index["error_mm_5"] > 0).all()
+    assert (index["wall_s"] > 0).all() and (index["sim_time_s"] > 0).all()
+    for path in index["trajectory_path"]:
+        assert (tmp_path / path).is_file()
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "runs.csv")[["radius_m", "status"]],
+                                  index[["radius_m", "status"]])
+
+
+def test_rerun_skips_complete_runs_and_redoes_changed_or_missing_ones(tmp_path):
+    sweep(tmp_path, "log=off", "run.radius_m=30,40")
+    again = sweep(tmp_path, "log=off", "run.radius_m=30,40")
+    assert all("skipped" in line for line in job_lines(again)) and len(job_lines(again)) == 2
+
+    victim = next(p for p in tmp_path.iterdir() if p.name.startswith("basic_right_r40"))
+    (victim / "samples.csv").unlink()
+    third = sweep(tmp_path, "log=off", "run.radius_m=30,40")
+    by_radius = {("r40" if "r40" in line else "r30"): line for line in job_lines(third)}
+    assert "skipped" in by_radius["r30"] and "skipped" not in by_radius["r40"]
+    assert (victim / "samples.csv").is_file()
+
+    # A setting that does not name the folder still changes the run's identity.
+    changed = sweep(tmp_path, "log=off", "run.radius_m=30,40", "ground.mu_dynamic=0.45")
+    assert not any("skipped" in line for line in job_lines(changed))
+    forced = sweep(tmp_path, "log=off", "run.radius_m=30,40", "resume=false")
+    assert not any("skipped" in line for line in job_lines(forced))
+
+
+def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    proc = sweep(tmp_path, "log=off", "sim.max_tilt_deg=30,0.001")
+    assert len(job_lines(proc)) == 2
+    index = pd.read_parquet(tmp_path / "runs.parquet")
+    assert sorted(index["status"]) == ["completed", "failed"]
+    failed = index[index["status"] == "failed"].iloc[0]
+    summary = json.loads((tmp_path / failed["summary_path"]).read_text())
+    assert "tipped" in summary["reason"]
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_parallel_launchers_give_the_same_runs_as_the_default(tmp_path, launcher):
+    sweep(tmp_path / "seq", "log=off", "run.radius_m=30,40")
+    extra = ["hydra.launcher.n_jobs=2"] if launcher == "joblib" else ["hydra.launcher.timeout_min=10"]
+    sweep(tmp_path / "par", "log=off", "run.radius_m=30,40", f"hydra/launcher={launcher}", *extra)
+    seq = pd.read_parquet(tmp_path / "seq" / "runs.parquet").sort_values("radius_m")
+    par = pd.read_parquet(tmp_path / "par" / "runs.parquet").sort_values("radius_m")
+    assert list(par["status"]) == ["completed", "completed"]
+    assert list(seq["error_mm_5"]) == list(par["error_mm_5"])  # bit-identical
+    for a, b in zip(seq["trajectory_path"], par["trajectory_path"]):
+        pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "seq" / a),
+                                      pd.read_parquet(tmp_path / "par" / b))
+
+
+def test_index_stage_rebuilds_the_index_and_lists_incomplete_runs(tmp_path):
+    sweep(tmp_path, "log=off", "run.radius_m=30,40")
+    (tmp_path / "runs.parquet").unlink()
+    killed = tmp_path / "basic_right_r50_killed"
+    (killed / ".hydra").mkdir(parents=True)
+    (killed / ".hydra" / "overrides.yaml").write_text("- run.radius_m=50\n")
+    (killed / "trajectory.parquet").write_bytes(b"PAR1 truncated")
+    proc = subprocess.run(pipeline_command("stage=index", f"index.source={tmp_path}",
+                                           f"hydra.run.dir={tmp_path / '.index_job'}"),
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "3 runs" in proc.stdout
+    index = pd.read_parquet(tmp_path / "runs.parquet")
+    assert sorted(index["status"]) == ["completed", "completed", "incomplete"]
+    assert "summary.json" in index.loc[index["status"] == "incomplete", "reason"].iloc[0]
