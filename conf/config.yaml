@@ -6,13 +6,20 @@ defaults:
   - steering: basic
   - sim: default
   - log: default
+  - study: source
   - _self_
 
-stage: simulate   # simulate | index
+stage: simulate   # simulate | index | fit | report | study
 resume: true      # skip a run whose folder already holds it, complete, with the same config
 
 index:
-  source: null    # stage=index: the sweep directory to index
+  source: null        # stage=index: the sweep directory to index
+fit:
+  source: null        # stage=fit: a sweep directory of basic runs, or a CSV in the source's layout
+  alpha_source: null  # and a sweep directory of runs driven with the a, b compensation alone
+  min_radii: 2        # an angle needs samples at this many radii to enter the fit
+report:
+  source: null        # stage=report: a study directory
 
 # One commanded turn. The study's conditions: V_n = 0.7 m/s, R = 30, 40, 50, 60 m, right turn.
 run:
@@ -34,14 +41,15 @@ hydra:
       override_dirname:
         kv_sep: "-"
         item_sep: "_"
-        exclude_keys: [stage, steering, steering.coefficients, run.radius_m, run.speed_m_s,
+        exclude_keys: [stage, steering, steering.coefficients, steering.method, steering.use_alpha,
+                       run.radius_m, run.speed_m_s, fit.source, fit.alpha_source, report.source,
                        run.direction, log, log.mcap, log.rerun, log.rate_hz, index.source, resume,
                        hydra/launcher, hydra.launcher.n_jobs]
   callbacks:
     sweep_index:
       _target_: pipeline.callbacks.SweepIndex
   run:
-    dir: outputs/runs/${run_name:${steering.law},${run.direction},${run.radius_m},${run.speed_m_s},${hydra:job.override_dirname}}
+    dir: outputs/${job_dir:${stage},${run_name:${steering.law},${steering.method},${steering.use_alpha},${run.direction},${run.radius_m},${run.speed_m_s},${hydra:job.override_dirname}}}
   sweep:
     dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${run_name:${steering.law},${run.direction},${run.radius_m},${run.speed_m_s},${hydra:job.override_dirname}}
+    subdir: ${run_name:${steering.law},${steering.method},${steering.use_alpha},${run.direction},${run.radius_m},${run.speed_m_s},${hydra:job.override_dirname}}

@@ -51,7 +51,11 @@ class RunRecord:
     def summary_line(self) -> str:
         """One line a person can read at the end of a run."""
         run = self.config["run"]
-        head = (f"{self.config['steering']['law']} {run['direction']} R={run['radius_m']:g} m "
+        steering = self.config["steering"]
+        law = steering["law"]
+        if law == "compensated":
+            law += f" ({steering['method']}{'' if steering['use_alpha'] else ', a and b only'})"
+        head = (f"{law} {run['direction']} R={run['radius_m']:g} m "
                 f"V={run['speed_m_s']:g} m/s: {self.status}")
         if len(self.samples) > 1:
             last = self.samples.iloc[-1]

@@ -68,6 +68,43 @@ class BasicSteering:
         return self._omega * ramp_factor(time_s, self.ramp_s)
 
 
+class CompensatedSteering:
+    """The study's compensated law: the radius commanded at each moment is scheduled by the
+    rotated angle measured so far, R(theta) = R_C(theta) / alpha(theta) (Eqs. 9, 14), and goes
+    into Eqs. 16-17 in place of the target radius.
+
+    Args:
+        fit: the method's fitted a, b (and alpha) curves (``frtv_dart.compensation.MethodFit``).
+        use_alpha: False drives with the a, b compensation alone (the alpha pass).
+        max_theta_deg: angles beyond the fitted range use the curves at its end.
+    """
+
+    name = "compensated"
+
+    def __init__(self, vehicle: VehicleParams, run: RunParams, fit, use_alpha: bool = True,
+                 max_theta_deg: float = 40.0) -> None:
+        self.ramp_s = run.ramp_s
+        self.fit = fit
+        self.use_alpha = use_alpha
+        self.target_radius_m = run.radius_m
+        self.speed_m_s = run.speed_m_s
+        self.max_theta_deg = max_theta_deg
+        self._offsets = signed_offsets_m(vehicle.row_offsets_m, run.direction)
+        self._sprocket_radius_m = vehicle.sprocket_radius_m
+        fit.commanded_radius_m(run.radius_m, 0.0, use_alpha)  # fail now, not mid-run
+
+    def commanded_radius_m(self, rotated_deg: float) -> float:
+        """The radius commanded at this rotated angle."""
+        theta = min(max(rotated_deg, 0.0), self.max_theta_deg)
+        return self.fit.commanded_radius_m(self.target_radius_m, theta, self.use_alpha)
+
+    def sprocket_speeds_rad_s(self, time_s: float, rotated_deg: float) -> np.ndarray:
+        radius = self.commanded_radius_m(rotated_deg)
+        speeds = row_speeds_m_s(radius, self.speed_m_s, self._offsets)
+        return sprocket_speeds_from_row_speeds(speeds, self._sprocket_radius_m) * ramp_factor(
+            time_s, self.ramp_s)
+
+
 class StraightSteering:
     """Equal speed on every row: the reference for straight-line drift checks."""
 

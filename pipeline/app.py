@@ -45,6 +45,15 @@ def run_stage(cfg: DictConfig, out_dir: Path):
     if stage == "index":
         from pipeline.stages import index
         return index.main(cfg.index.source)
+    if stage == "fit":
+        from pipeline.stages import fit
+        return fit.main(config.to_dataclass(cfg, "fit", config.FitConfig), out_dir)
+    if stage == "report":
+        from pipeline.stages import report
+        return report.main(config.to_dataclass(cfg, "report", config.ReportConfig), out_dir)
+    if stage == "study":
+        from pipeline.stages import study
+        return study.main(cfg, out_dir)
     raise AssertionError(stage)
 
 

@@ -13,21 +13,80 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from frtv_dart.compensation import METHODS
 from frtv_dart.params import (ConfigError, GroundParams, RunParams, SimParams, VehicleParams,
                               _require)
 
-STAGES = ("simulate", "index")
-STEERING_LAWS = ("basic",)
+STAGES = ("simulate", "index", "fit", "report", "study")
+STEERING_LAWS = ("basic", "compensated")
 
 
 @dataclass
 class SteeringConfig:
-    """Which steering law drives the rows."""
+    """Which steering law drives the rows; the compensated one reads fitted coefficients."""
 
     law: str = "basic"
+    coefficients: str | None = None
+    method: str = "radius"
+    use_alpha: bool = True
 
     def __post_init__(self) -> None:
         _require(self.law in STEERING_LAWS, "steering.law", self.law, " or ".join(STEERING_LAWS))
+        _require(self.method in METHODS, "steering.method", self.method, " or ".join(METHODS))
+        _require(isinstance(self.use_alpha, bool), "steering.use_alpha", self.use_alpha,
+                 "true or false")
+        if self.law == "compensated":
+            _require(isinstance(self.coefficients, str) and self.coefficients != "",
+                     "steering.coefficients", self.coefficients,
+                     "the path of a coefficients.json (from stage=fit) for steering=compensated")
+
+
+@dataclass
+class FitConfig:
+    """stage=fit: where the basic runs (or a table in the source's layout) and the
+    alpha-pass runs are."""
+
+    source: str | None = None
+    alpha_source: str | None = None
+    min_radii: int = 2
+
+    def __post_init__(self) -> None:
+        # fit.source is required only when the fit stage runs (see stages.fit.main).
+        _require(isinstance(self.min_radii, int) and self.min_radii >= 2, "fit.min_radii",
+                 self.min_radii, "an integer >= 2")
+
+
+@dataclass
+class ReportConfig:
+    """stage=report: the study directory to report on."""
+
+    source: str | None = None
+
+
+@dataclass
+class StudyConfig:
+    """The whole study: basic sweep, fit, alpha pass, compensated sweep, report."""
+
+    name: str = "source"
+    radii_m: list[float] = field(default_factory=lambda: [30.0, 40.0, 50.0, 60.0])
+    speeds_m_s: list[float] = field(default_factory=lambda: [0.7])
+    heldout_radii_m: list[float] = field(default_factory=list)
+    methods: list[str] = field(default_factory=lambda: ["source", "radius"])
+    target_error_pct: float = 0.8
+    aim_error_pct: float = 0.2
+    heldout_target_error_pct: float = 1.0
+
+    def __post_init__(self) -> None:
+        _require(len(self.radii_m) >= 2 and all(isinstance(r, (int, float)) and r > 0
+                                                 for r in self.radii_m),
+                 "study.radii_m", list(self.radii_m), "two or more radii > 0 (m)")
+        _require(len(self.speeds_m_s) >= 1 and all(isinstance(v, (int, float)) and v > 0
+                                                    for v in self.speeds_m_s),
+                 "study.speeds_m_s", list(self.speeds_m_s), "one or more speeds > 0 (m/s)")
+        _require(all(isinstance(r, (int, float)) and r > 0 for r in self.heldout_radii_m),
+                 "study.heldout_radii_m", list(self.heldout_radii_m), "radii > 0 (m)")
+        _require(len(self.methods) >= 1 and all(m in METHODS for m in self.methods),
+                 "study.methods", list(self.methods), f"a list of {' and '.join(METHODS)}")
 
 
 @dataclass
@@ -66,6 +125,9 @@ class AppConfig:
     steering: SteeringConfig = field(default_factory=SteeringConfig)
     log: LogConfig = field(default_factory=LogConfig)
     index: IndexConfig = field(default_factory=IndexConfig)
+    fit: FitConfig = field(default_factory=FitConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
+    study: StudyConfig = field(default_factory=StudyConfig)
 
 
 @dataclass
@@ -95,11 +157,25 @@ def _format_number(value: Any) -> str:
     return f"{float(value):g}"
 
 
-def run_name(law: str, direction: str, radius_m: Any, speed_m_s: Any, extra: str = "") -> str:
+def steering_label(law: str, method: str = "radius", use_alpha: Any = True) -> str:
+    """``basic``, ``comp-radius``, or ``comp-source-ab`` for the alpha pass (a, b alone)."""
+    if law != "compensated":
+        return law
+    return f"comp-{method}" + ("" if str(use_alpha).lower() == "true" else "-ab")
+
+
+def run_name(law: str, method: str, use_alpha: Any, direction: str, radius_m: Any,
+             speed_m_s: Any, extra: str = "") -> str:
     """Folder name of a run: ``basic_right_r30_v0.7``, then any other overrides."""
-    name = f"{law}_{direction}_r{_format_number(radius_m)}_v{_format_number(speed_m_s)}"
+    name = (f"{steering_label(law, method, use_alpha)}_{direction}"
+            f"_r{_format_number(radius_m)}_v{_format_number(speed_m_s)}")
     extra = str(extra or "").replace("/", "-")
     return f"{name}_{extra}" if extra else name
+
+
+def job_dir(stage: str, name: str) -> str:
+    """Default output folder (under outputs/) of a job of this stage."""
+    return f"runs/{name}" if stage == "simulate" else stage
 
 
 def register_resolvers() -> None:
@@ -108,6 +184,8 @@ def register_resolvers() -> None:
         OmegaConf.register_new_resolver("num", _format_number)
     if not OmegaConf.has_resolver("run_name"):
         OmegaConf.register_new_resolver("run_name", run_name)
+    if not OmegaConf.has_resolver("job_dir"):
+        OmegaConf.register_new_resolver("job_dir", job_dir)
 
 
 def check_stage(cfg: DictConfig) -> str:
@@ -117,14 +195,19 @@ def check_stage(cfg: DictConfig) -> str:
     return stage
 
 
+def to_dataclass(cfg: DictConfig, key: str, cls):
+    """One config node as its validated dataclass (raises ConfigError naming the setting)."""
+    node = OmegaConf.to_container(cfg[key], resolve=True)
+    try:
+        return cls(**node)
+    except TypeError as exc:
+        raise ConfigError(f"{key}: {exc}") from None
+
+
 def run_settings(cfg: DictConfig) -> RunSettings:
     """Convert the run's config nodes to validated dataclasses (raises ConfigError)."""
     def convert(key: str, cls):
-        node = OmegaConf.to_container(cfg[key], resolve=True)
-        try:
-            return cls(**node)
-        except TypeError as exc:
-            raise ConfigError(f"{key}: {exc}") from None
+        return to_dataclass(cfg, key, cls)
 
     return RunSettings(vehicle=convert("vehicle", VehicleParams),
                        ground=convert("ground", GroundParams),

@@ -41,7 +41,7 @@ def test_simulate_stage_writes_its_three_files(tmp_path):
 
 def test_logs_can_be_switched_off_per_format(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.run(pipeline_command("run.max_heading_deg=5", "log.mcap=false",
+    proc = subprocess.run(pipeline_command("stage=simulate", "run.max_heading_deg=5", "log.mcap=false",
                                            f"hydra.run.dir={out}"),
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr

@@ -18,11 +18,16 @@ def _options():
             yield group, option.stem
 
 
+# Options that need a companion setting to be complete.
+COMPANIONS = {("steering", "compensated"): ["steering.coefficients=coefficients.json"]}
+
+
 @pytest.mark.parametrize("group,option", list(_options()))
 def test_config_composes_with_every_group_option(group, option):
-    cfg = compose_config([f"{group}={option}"])
+    cfg = compose_config([f"{group}={option}"] + COMPANIONS.get((group, option), []))
     app_config.check_stage(cfg)
     app_config.run_settings(cfg)
+    app_config.to_dataclass(cfg, "study", app_config.StudyConfig)
 
 
 BAD = [

@@ -12,31 +12,52 @@ import pandas as pd
 from frtv_dart.record import STATUS_FAILED, TRAJECTORY_COLUMNS, RunRecord
 from frtv_dart.metrics import SAMPLE_COLUMNS
 from frtv_dart.simulate import simulate
-from frtv_dart.steering import BasicSteering
-from pipeline import progress, runs
+from frtv_dart.steering import BasicSteering, CompensatedSteering
+from pipeline import coefficients_io, progress, runs
 from pipeline.config import RunSettings
 from pipeline.files import atomic_path, write_csv, write_json, write_parquet
 
 
-def make_steering(settings: RunSettings):
-    """The steering law the settings name."""
-    return BasicSteering(settings.vehicle, settings.run)
+class Prepared:
+    """A run's settings with its steering law built and its config resolved, checked up front."""
+
+    def __init__(self, settings: RunSettings) -> None:
+        self.settings = settings
+        steering = asdict(settings.steering)
+        if settings.steering.law == "compensated":
+            path = settings.steering.coefficients
+            coefficients, sha = coefficients_io.read_coefficients(path)
+            fit = coefficients_io.method_for_run(coefficients, settings.steering.method,
+                                                 settings.steering.use_alpha, settings.vehicle,
+                                                 settings.run, path)
+            max_theta = max(fit.a.theta_deg) if fit.a.theta_deg else settings.run.max_heading_deg
+            self.law = CompensatedSteering(settings.vehicle, settings.run, fit,
+                                           settings.steering.use_alpha, max_theta_deg=max_theta)
+            # The values driven with, so that resume and the alpha fit see a changed file.
+            steering.update(coefficients_sha=sha, a=fit.a.coefficients, b=fit.b.coefficients,
+                            alpha=fit.alpha.coefficients if fit.alpha else None)
+        else:
+            self.law = BasicSteering(settings.vehicle, settings.run)
+            steering.update(coefficients=None, method=None, use_alpha=None)
+        self.config = {"vehicle": asdict(settings.vehicle), "ground": asdict(settings.ground),
+                       "sim": asdict(settings.sim), "run": asdict(settings.run),
+                       "steering": steering, "log": asdict(settings.log)}
 
 
 def record_config(settings: RunSettings) -> dict:
     """The resolved config a run's record carries (what its identity hash is taken of)."""
-    return {"vehicle": asdict(settings.vehicle), "ground": asdict(settings.ground),
-            "sim": asdict(settings.sim), "run": asdict(settings.run),
-            "steering": asdict(settings.steering), "log": asdict(settings.log)}
+    return Prepared(settings).config
 
 
-def run_simulation(settings: RunSettings, progress_cb=None) -> RunRecord:
+def run_simulation(settings: RunSettings, progress_cb=None,
+                   prepared: Prepared | None = None) -> RunRecord:
     """Simulate the configured turn (pure: no files). A model failure becomes a failed record."""
-    config = record_config(settings)
+    prepared = prepared or Prepared(settings)
+    config = prepared.config
     start = time.perf_counter()
     try:
         record = simulate(settings.vehicle, settings.ground, settings.sim, settings.run,
-                          make_steering(settings), steering_config=config["steering"],
+                          prepared.law, steering_config=config["steering"],
                           progress=progress_cb)
     except Exception as exc:  # a broken run must not stop the sweep it belongs to
         return RunRecord(config=config, status=STATUS_FAILED,
@@ -120,7 +141,8 @@ def write_run(record: RunRecord, out_dir: Path, log, sinks: dict | None = None) 
 def main(settings: RunSettings, out_dir: Path, resume: bool = True) -> RunRecord:
     """Run the stage: skip a complete identical run, else simulate, write, print one line."""
     head = progress.prefix()
-    expected = runs.config_hash(record_config(settings))
+    prepared = Prepared(settings)
+    expected = runs.config_hash(prepared.config)
     if resume and runs.is_complete(out_dir, expected):
         record = runs.load_run(out_dir, with_trajectory=False)
         print(f"{head}{out_dir.name}: skipped, complete with the same config "
@@ -128,7 +150,8 @@ def main(settings: RunSettings, out_dir: Path, resume: bool = True) -> RunRecord
         return record
     clear_outputs(out_dir)
     sinks = load_sinks(settings.log)
-    record = run_simulation(settings, progress.RunProgress(out_dir.name, settings.run.max_heading_deg))
+    record = run_simulation(settings, progress.RunProgress(out_dir.name, settings.run.max_heading_deg),
+                            prepared)
     write_run(record, out_dir, settings.log, sinks)
     print(f"{head}{out_dir.name}: {record.summary_line()}", flush=True)
     return record
