@@ -9,7 +9,10 @@ element is isotropic by construction (unlike a friction pyramid fixed to world a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from frtv_dart.params import GroundParams, VehicleParams
 
@@ -60,6 +63,57 @@ def contact_points_body(vehicle: VehicleParams, ground: GroundParams) -> np.ndar
     return np.vstack(points)
 
 
+@njit(cache=True)
+def _contact_kernel(points, rotation, origin, omega, velocity, belt_speed, points_per_row,
+                    k, n_exp, c_max, d_max, mu_s, mu_d, v_s, v_d, wrench, traction):
+    """The same law as ``TrackContact.evaluate_reference``, one point at a time, compiled.
+
+    Writes the world-frame wrench [torque about the body origin, force] into ``wrench`` and each
+    row's traction along its forward axis into ``traction``. Points out of contact cost nothing.
+    """
+    for j in range(6):
+        wrench[j] = 0.0
+    for j in range(traction.shape[0]):
+        traction[j] = 0.0
+    f0, f1 = rotation[0, 1], rotation[1, 1]
+    wx, wy, wz = omega[0], omega[1], omega[2]
+    for i in range(points.shape[0]):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        az = rotation[2, 0] * px + rotation[2, 1] * py + rotation[2, 2] * pz
+        depth = -(origin[2] + az)
+        if depth <= 0.0:
+            continue
+        ax = rotation[0, 0] * px + rotation[0, 1] * py + rotation[0, 2] * pz
+        ay = rotation[1, 0] * px + rotation[1, 1] * py + rotation[1, 2] * pz
+        vx = velocity[0] + wy * az - wz * ay
+        vy = velocity[1] + wz * ax - wx * az
+        vz = velocity[2] + wx * ay - wy * ax
+        s = min(depth / d_max, 1.0)
+        fn = k * depth ** n_exp + c_max * s * s * (3.0 - 2.0 * s) * (-vz)
+        if fn <= 0.0:
+            continue
+        belt = belt_speed[i // points_per_row]
+        sx = vx - belt * f0
+        sy = vy - belt * f1
+        slip = math.sqrt(sx * sx + sy * sy)
+        if slip < v_s:
+            u = slip / v_s
+            mu = mu_s * u * (2.0 - u)
+        else:
+            u = min((slip - v_s) / (v_d - v_s), 1.0)
+            mu = mu_s + (mu_d - mu_s) * u * u * (3.0 - 2.0 * u)
+        scale = -mu * fn / slip if slip > 1e-12 else 0.0
+        fx = scale * sx
+        fy = scale * sy
+        wrench[0] += ay * fn - az * fy
+        wrench[1] += az * fx - ax * fn
+        wrench[2] += ax * fy - ay * fx
+        wrench[3] += fx
+        wrench[4] += fy
+        wrench[5] += fn
+        traction[i // points_per_row] += fx * f0 + fy * f1
+
+
 class TrackContact:
     """Force element: contact wrench on the vehicle and traction per row, from its state.
 
@@ -73,8 +127,22 @@ class TrackContact:
         self.points_body = contact_points_body(vehicle, ground)
         self.points_per_row = ground.points_along * ground.points_across
         self.n_rows = len(vehicle.row_offsets_m)
+        g = ground
+        self._law = (self.points_per_row, float(g.stiffness_n_per_m_n), float(g.exponent_n),
+                     float(g.damping_max_n_s_per_m), float(g.damping_depth_m),
+                     float(g.mu_static), float(g.mu_dynamic), float(g.static_speed_m_s),
+                     float(g.dynamic_speed_m_s))
+        self._wrench = np.zeros(6)
+        self._traction = np.zeros(self.n_rows)
 
-    def evaluate(self, rotation: np.ndarray, origin_m: np.ndarray, omega_rad_s: np.ndarray,
+    def evaluate(self, rotation, origin_m, omega_rad_s, velocity_m_s, belt_speed_m_s):
+        """As ``evaluate_reference`` (same arguments and results, normal forces not returned),
+        compiled: the hot path of every physics step. The returned arrays are reused."""
+        _contact_kernel(self.points_body, rotation, origin_m, omega_rad_s, velocity_m_s,
+                        belt_speed_m_s, *self._law, self._wrench, self._traction)
+        return self._wrench, self._traction
+
+    def evaluate_reference(self, rotation: np.ndarray, origin_m: np.ndarray, omega_rad_s: np.ndarray,
                  velocity_m_s: np.ndarray, belt_speed_m_s: np.ndarray):
         """Contact forces for a rigid track-row assembly.
 

@@ -211,3 +211,26 @@ class RunParams:
             return float(self.time_limit_s)
         ideal_s = math.radians(self.max_heading_deg) * self.radius_m / self.speed_m_s
         return 3.0 * ideal_s + self.ramp_s + 10.0
+
+
+def check_time_step(vehicle: VehicleParams, ground: GroundParams, sim: SimParams) -> None:
+    """Refuse a time step too large for the contact law's stiffest modes.
+
+    The vertical contact mode (all points at static sinkage, total mass) must have
+    omega * dt <= 0.5, and the friction's slope at zero slip (a damper c = 2 mu_s W / v_s on the
+    full mass) must satisfy c dt / m <= 1.5. Semi-implicit Euler is stable to c dt / m < 2; on the
+    default ground the 20 deg error moves by 0.1 % at the limit and by 5 % at 1.25 times it.
+    """
+    g = 9.81
+    n_points = 4 * ground.points_along * ground.points_across
+    weight_n = vehicle.underwater_weight_kg * g
+    sinkage = (weight_n / n_points / ground.stiffness_n_per_m_n) ** (1.0 / ground.exponent_n)
+    stiffness = n_points * ground.exponent_n * ground.stiffness_n_per_m_n * sinkage ** (
+        ground.exponent_n - 1.0)
+    omega = math.sqrt(stiffness / vehicle.total_mass_kg)
+    dt_contact = 0.5 / omega
+    dt_friction = 1.5 * vehicle.total_mass_kg * ground.static_speed_m_s / (
+        2.0 * ground.mu_static * weight_n)
+    limit = min(dt_contact, dt_friction)
+    _require(sim.dt_s <= limit, "sim.dt_s", sim.dt_s,
+             f"<= {limit:.4g} s for this ground (contact stiffness and friction slope)")

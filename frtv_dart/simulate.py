@@ -75,24 +75,29 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
     n_rows = len(model.sprockets)
     sprocket_bodies = [j.getChildBodyNode() for j in model.sprockets]
     sr = vehicle.sprocket_radius_m
-    buoyancy_force = np.array([0.0, 0.0, model.buoyancy_force_n])
     sign = 1.0 if run.direction == "right" else -1.0
 
     commands = np.zeros(skeleton.getNumDofs())
+    buoyancy_n = model.buoyancy_force_n
+    buoyancy_height_m = float(model.buoyancy_centre_body_m[2])
+    # The sprocket axis is body -x (see vehicle.py); world axis = -rotation[:, 0].
+    assert tuple(model.sprocket_axis_body) == (-1.0, 0.0, 0.0)
+    set_torques = [body.setExtTorque for body in sprocket_bodies]
 
     def apply_forces(q, dq, omega_cmd):
-        rotation = kinematics.rotation_from_rotvec(q[:3])
-        wrench, traction, _ = contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * sr)
-        wrench[3:] += buoyancy_force
-        arm = rotation @ model.buoyancy_centre_body_m
-        wrench[:3] += np.cross(arm, buoyancy_force)
-        # The ground's pull on each belt loads its sprocket; the row carries the reaction.
-        axis_world = rotation @ model.sprocket_axis_body
-        load = -traction * sr
-        for body, torque in zip(sprocket_bodies, load):
-            body.setExtTorque(torque * axis_world)
-        wrench[:3] -= load.sum() * axis_world
+        rotation = kinematics.rotation_from_rotvec(q)
+        wrench, traction = contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * sr)
         commands[:6] = wrench
+        # Buoyancy: (0, 0, F) at the centre of buoyancy, h along the body's z axis.
+        commands[0] += buoyancy_height_m * rotation[1, 2] * buoyancy_n
+        commands[1] -= buoyancy_height_m * rotation[0, 2] * buoyancy_n
+        commands[5] += buoyancy_n
+        # The ground's pull on each belt loads its sprocket; the row carries the reaction.
+        axis_world = -rotation[:, 0]
+        load = -sr * traction
+        for set_torque, torque in zip(set_torques, load):
+            set_torque(torque * axis_world)
+        commands[:3] -= load.sum() * axis_world
         commands[6:] = omega_cmd
         skeleton.setCommands(commands)
         return rotation
@@ -169,19 +174,17 @@ class _Watchdog:
         self.run = run
         self.max_speed = sim.max_speed_factor * run.speed_m_s + 0.5
         self.sin_tilt = math.sin(math.radians(sim.max_tilt_deg))
-        self.z0 = None
         self.history: list[tuple[float, float, float]] = []
 
     def check(self, t: float, q: np.ndarray, dq: np.ndarray, rotation: np.ndarray) -> str:
         """Empty when all is well, else why the run fails."""
         if not (np.isfinite(q).all() and np.isfinite(dq).all()):
             return f"non-finite state at t={t:.2f} s"
-        if self.z0 is None:
-            self.z0 = q[5]
         # rotation[2, 0] and rotation[2, 1]: how far the right and forward axes left the plane.
         if abs(rotation[2, 0]) > self.sin_tilt or abs(rotation[2, 1]) > self.sin_tilt:
             return f"tipped past sim.max_tilt_deg={self.sim.max_tilt_deg:g} at t={t:.2f} s"
-        if self.z0 - q[5] > self.sim.max_sinkage_m:
+        # The body origin lies on the track-ground plane, so -z is how deep the tracks are.
+        if -q[5] > self.sim.max_sinkage_m:
             return f"sank more than sim.max_sinkage_m={self.sim.max_sinkage_m:g} at t={t:.2f} s"
         speed = math.hypot(dq[3], dq[4])
         if speed > self.max_speed:

@@ -13,7 +13,7 @@ from omegaconf import DictConfig
 from frtv_dart.params import ConfigError
 from pipeline import config
 
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+CONF_DIR = config.CONF_DIR
 _HYDRA_OWN = {".hydra"}
 
 
@@ -70,7 +70,13 @@ def main(cfg: DictConfig):
 
 
 def entry() -> None:
-    """Console-script entry."""
+    """Console-script entry: check every job first, then hand over to Hydra."""
+    from pipeline.preflight import preflight
+    try:
+        preflight(sys.argv[1:])
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        sys.exit(2)
     config.register()
     config.register_resolvers()
     main()

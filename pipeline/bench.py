@@ -1,15 +1,28 @@
-"""Benchmark: whole runs timed as a user runs them.
+"""Benchmark of the model and the pipeline, as a user runs them.
 
-``python -m pipeline.bench [--repeats N] [--out FILE]`` runs the 40 deg turn at R = 30 m as
-whole processes (``python -m pipeline stage=simulate ...``) several times and prints medians:
-the process wall time, the simulation loop's wall time from summary.json, and the real-time
-factor (simulated s / loop wall s). Figures are written to a JSON file as well.
+``python -m pipeline.bench [--repeats N] [--study-repeats M] [--skip-study] [--out FILE]``
+
+Prints, for this machine, and writes to a JSON file (default ``outputs/bench.json``) so that
+two versions can be compared:
+
+- real-time factor of a 40 deg turn at R = 30 m, logging off and on (whole processes);
+- the split of one physics step's cost (DART's step, the contact force element, the steering
+  law, state read-out, per-step recording, logging), in microseconds per step, and the bare DART
+  step of the same bodies with no contact forces and no Python work between steps;
+- peak memory of one run;
+- how wall time grows with simulated time (10, 20, 40 deg) and with contact points per row;
+- the whole study (``python -m pipeline``) with the default launcher and with joblib on 2
+  workers, and the sweep alone on 1 and 2 workers.
+
+Every whole-run figure is the median of several whole processes; ratios are taken between
+figures measured in the same invocation.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import platform
 import statistics
 import subprocess
 import sys
@@ -17,45 +30,202 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 TURN = ["stage=simulate", "steering=basic", "run.radius_m=30", "run.speed_m_s=0.7",
         "run.max_heading_deg=40"]
 
 
-def time_process(overrides: list[str], out_dir: Path) -> dict:
-    """Run one whole process; return its wall time and its summary's timings."""
+def _pipeline(overrides: list[str]) -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "pipeline", *overrides, f"hydra.run.dir={out_dir}"],
-                   check=True, capture_output=True, text=True)
-    process_s = time.perf_counter() - start
-    summary = json.loads((out_dir / "summary.json").read_text())
-    return {"process_s": process_s, "loop_s": summary["wall_s"],
-            "sim_time_s": summary["sim_time_s"]}
+    subprocess.run([sys.executable, "-m", "pipeline", *overrides], check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return time.perf_counter() - start
 
 
-def bench_turn(repeats: int, extra: list[str] | None = None) -> dict:
+def time_turn(extra: list[str], repeats: int) -> dict:
     """Median timings of the benchmark turn over ``repeats`` whole processes."""
-    runs = []
+    process, loop, log = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeats):
-            runs.append(time_process(TURN + list(extra or []), Path(tmp) / f"run{k}"))
-    loop_s = statistics.median(r["loop_s"] for r in runs)
-    process_s = statistics.median(r["process_s"] for r in runs)
-    sim_s = runs[0]["sim_time_s"]
-    return {"repeats": repeats, "sim_time_s": sim_s, "median_loop_wall_s": loop_s,
-            "median_process_wall_s": process_s, "real_time_factor_loop": sim_s / loop_s,
-            "real_time_factor_process": sim_s / process_s}
+            out = Path(tmp) / f"run{k}"
+            process.append(_pipeline(TURN + extra + [f"hydra.run.dir={out}"]))
+            summary = json.loads((out / "summary.json").read_text())
+            loop.append(summary["wall_s"])
+            log.append(summary["log_wall_s"])
+    sim_s = summary["sim_time_s"]
+    result = {"sim_time_s": sim_s, "steps": summary["steps"],
+              "process_wall_s": statistics.median(process), "loop_wall_s": statistics.median(loop),
+              "log_wall_s": statistics.median(log)}
+    result["real_time_factor_loop"] = sim_s / result["loop_wall_s"]
+    result["real_time_factor_process"] = sim_s / result["process_wall_s"]
+    result["step_us"] = 1e6 * result["loop_wall_s"] / summary["steps"]
+    return result
+
+
+def peak_memory_mb() -> float:
+    """Peak resident memory of one whole run (logging on), in MB."""
+    code = ("import resource, runpy, sys\n"
+            "sys.argv = ['pipeline'] + sys.argv[1:]\n"
+            "try:\n    runpy.run_module('pipeline', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run([sys.executable, "-c", code, *TURN, f"hydra.run.dir={tmp}/run"],
+                             check=True, capture_output=True, text=True)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("MAXRSS")][-1]
+    return int(line.split()[1]) / 1024.0  # ru_maxrss is in kB on Linux
+
+
+def _per_call_us(fn, n: int) -> float:
+    start = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return 1e6 * (time.perf_counter() - start) / n
+
+
+def step_split(n: int = 4000) -> dict:
+    """Microseconds per step of each part of the loop, each timed alone on a settled vehicle."""
+    from frtv_dart import kinematics
+    from frtv_dart.contact import TrackContact
+    from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
+    from frtv_dart.simulate import _Recorder
+    from frtv_dart.steering import BasicSteering
+    from frtv_dart.vehicle import build_model, place
+
+    vehicle, ground, sim, run = VehicleParams(), GroundParams(), SimParams(), RunParams()
+    model = build_model(vehicle, ground, sim.dt_s)
+    place(model, 0.0)
+    skeleton, world = model.skeleton, model.world
+    contact = TrackContact(vehicle, ground)
+    law = BasicSteering(vehicle, run)
+    q, dq = skeleton.getPositions(), skeleton.getVelocities()
+    rotation = kinematics.rotation_from_rotvec(q)
+    contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * 0.2245)  # compile / load
+    commands = np.zeros(skeleton.getNumDofs())
+    bodies = [j.getChildBodyNode() for j in model.sprockets]
+    recorder = _Recorder(skeleton.getNumDofs(), 4, capacity=n + 1)
+    axis = np.array([-1.0, 0.0, 0.0])
+
+    def readout():
+        q = skeleton.getPositions()
+        skeleton.getVelocities()
+        r = kinematics.rotation_from_rotvec(q)
+        np.degrees(np.arctan2(r[0, 1], r[1, 1]))
+
+    def apply():
+        for body in bodies:
+            body.setExtTorque(axis)
+        skeleton.setCommands(commands)
+
+    def dart_step():
+        skeleton.setCommands(commands)
+        world.step()
+        skeleton.getJointConstraintImpulses()
+
+    parts = {
+        "dart_step": _per_call_us(dart_step, n),
+        "contact_force_element": _per_call_us(
+            lambda: contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * 0.2245), n),
+        "steering_law": _per_call_us(lambda: law.sprocket_speeds_rad_s(3.0, 10.0), n),
+        "state_readout": _per_call_us(readout, n),
+        "apply_forces": _per_call_us(apply, n),
+        "recording": _per_call_us(lambda: recorder.add(1.0, q, dq, commands[6:], commands[6:], 1.0), n),
+    }
+    bare_model = build_model(vehicle, ground, sim.dt_s)  # same bodies, nothing between steps
+    place(bare_model, 0.0)
+    parts_bare = _per_call_us(bare_model.world.step, n)
+    return {"parts_us": parts, "bare_dart_step_us": parts_bare}
+
+
+def scaling(repeats: int) -> dict:
+    """Loop wall time against simulated time and against contact points per row."""
+    by_angle = {}
+    for angle in (10, 20, 40):
+        t = time_turn(["log=off", f"run.max_heading_deg={angle}"], repeats)
+        by_angle[str(angle)] = {"sim_time_s": t["sim_time_s"], "loop_wall_s": t["loop_wall_s"]}
+    sims = np.array([v["sim_time_s"] for v in by_angle.values()])
+    walls = np.array([v["loop_wall_s"] for v in by_angle.values()])
+    slope, intercept = np.polyfit(sims, walls, 1)
+    fitted = slope * sims + intercept
+    r2 = 1 - np.sum((walls - fitted) ** 2) / np.sum((walls - walls.mean()) ** 2)
+    by_points = {}
+    for points in (8, 16, 32):
+        t = time_turn(["log=off", f"ground.points_along={points}"], repeats)
+        by_points[str(points)] = {"loop_wall_s": t["loop_wall_s"], "step_us": t["step_us"]}
+    return {"by_max_heading_deg": by_angle, "wall_per_sim_s": slope, "linear_r2": r2,
+            "by_points_along": by_points,
+            "points_32_over_8": by_points["32"]["loop_wall_s"] / by_points["8"]["loop_wall_s"]}
+
+
+def time_study(repeats: int) -> dict:
+    """The whole study (python -m pipeline) and its basic sweep, sequential and on 2 workers."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, extra in (("default", []), ("joblib_2", ["hydra/launcher=joblib",
+                                                           "hydra.launcher.n_jobs=2"])):
+            walls = [_pipeline(extra + [f"hydra.run.dir={tmp}/study_{name}_{k}"])
+                     for k in range(repeats)]
+            out[f"study_{name}_s"] = statistics.median(walls)
+            sweep = ["-m", "stage=simulate", "run.radius_m=30,40,50,60", "run.speed_m_s=0.5,0.7"]
+            walls = [_pipeline(sweep + extra + [f"hydra.sweep.dir={tmp}/sweep_{name}_{k}"])
+                     for k in range(repeats)]
+            out[f"sweep8_{name}_s"] = statistics.median(walls)
+    out["study_speedup"] = out["study_default_s"] / out["study_joblib_2_s"]
+    out["sweep8_speedup"] = out["sweep8_default_s"] / out["sweep8_joblib_2_s"]
+    return out
 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=5, help="whole runs per turn figure")
+    parser.add_argument("--study-repeats", type=int, default=1, help="whole studies per figure")
+    parser.add_argument("--skip-study", action="store_true")
     parser.add_argument("--out", type=Path, default=Path("outputs/bench.json"))
     args = parser.parse_args(argv)
-    result = {"turn_r30_40deg": bench_turn(args.repeats)}
+
+    result = {"machine": {"python": platform.python_version(), "cpus": __import__("os").cpu_count()}}
+    result["peak_memory_mb"] = peak_memory_mb()
+    off = time_turn(["log=off"], args.repeats)
+    on = time_turn([], args.repeats)
+    result["turn_r30_40deg"] = {"logging_off": off, "logging_on": on,
+                                "logging_share_of_process": on["process_wall_s"] / off["process_wall_s"] - 1,
+                                "logging_share_of_loop": on["log_wall_s"] / on["loop_wall_s"]}
+    split = step_split()
+    split["whole_step_us"] = off["step_us"]
+    split["whole_over_bare"] = off["step_us"] / split["bare_dart_step_us"]
+    split["parts_us"]["logging"] = 1e6 * on["log_wall_s"] / on["steps"]
+    result["step"] = split
+    result["scaling"] = scaling(max(3, args.repeats // 2))
+    if not args.skip_study:
+        result["study"] = time_study(args.study_repeats)
+
     t = result["turn_r30_40deg"]
-    print(f"40 deg turn at R = 30 m ({t['sim_time_s']:.1f} s simulated), median of {args.repeats}:")
-    print(f"  simulation loop  {t['median_loop_wall_s']:.3f} s wall  -> {t['real_time_factor_loop']:.1f}x real time")
-    print(f"  whole process    {t['median_process_wall_s']:.3f} s wall  -> {t['real_time_factor_process']:.1f}x real time")
+    print(f"40 deg turn at R = 30 m ({off['sim_time_s']:.1f} s simulated, {off['steps']} steps), "
+          f"median of {args.repeats} whole runs:")
+    for label, r in (("logging off", off), ("logging on ", on)):
+        print(f"  {label}: loop {r['loop_wall_s']:.3f} s -> {r['real_time_factor_loop']:.0f}x real "
+              f"time; process {r['process_wall_s']:.2f} s -> {r['real_time_factor_process']:.1f}x")
+    print(f"  logging adds {100 * t['logging_share_of_process']:.1f} % to the process wall time "
+          f"({1000 * on['log_wall_s']:.0f} ms writing = {100 * t['logging_share_of_loop']:.1f} % of the loop)")
+    print(f"one step, us (each part timed alone): " + ", ".join(
+        f"{k} {v:.1f}" for k, v in split["parts_us"].items()))
+    print(f"  whole step {split['whole_step_us']:.1f} us = {split['whole_over_bare']:.2f} x the bare "
+          f"DART step ({split['bare_dart_step_us']:.1f} us)")
+    print(f"peak memory of one run: {result['peak_memory_mb']:.0f} MB")
+    sc = result["scaling"]
+    print("wall vs simulated time: " + ", ".join(
+        f"{k} deg {v['sim_time_s']:.1f} s -> {v['loop_wall_s']:.3f} s" for k, v in sc["by_max_heading_deg"].items())
+        + f" (linear R^2 {sc['linear_r2']:.4f})")
+    print("contact points per row: " + ", ".join(
+        f"{k}: {v['loop_wall_s']:.3f} s" for k, v in sc["by_points_along"].items())
+        + f" (32/8 = {sc['points_32_over_8']:.2f} x)")
+    if "study" in result:
+        s = result["study"]
+        print(f"whole study: default launcher {s['study_default_s']:.1f} s, joblib 2 workers "
+              f"{s['study_joblib_2_s']:.1f} s ({s['study_speedup']:.2f} x)")
+        print(f"8-run sweep: 1 worker {s['sweep8_default_s']:.1f} s, 2 workers "
+              f"{s['sweep8_joblib_2_s']:.1f} s ({s['sweep8_speedup']:.2f} x)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"written to {args.out}")

@@ -15,8 +15,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from frtv_dart.compensation import METHODS
 from frtv_dart.params import (ConfigError, GroundParams, RunParams, SimParams, VehicleParams,
-                              _require)
+                              _require, check_time_step)
 
+from pathlib import Path
+
+CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 STAGES = ("simulate", "index", "fit", "report", "study")
 STEERING_LAWS = ("basic", "compensated")
 
@@ -142,6 +145,7 @@ class RunSettings:
     log: LogConfig
 
     def __post_init__(self) -> None:
+        check_time_step(self.vehicle, self.ground, self.sim)
         _require(self.log.rate_hz <= self.sim.output_rate_hz, "log.rate_hz", self.log.rate_hz,
                  f"<= sim.output_rate_hz={self.sim.output_rate_hz:g} (logs are drawn from the "
                  "trajectory)")

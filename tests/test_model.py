@@ -35,7 +35,7 @@ def test_ground_carries_the_underwater_weight_at_rest():
     for _ in range(400):
         q, dq = model.skeleton.getPositions(), model.skeleton.getVelocities()
         rotation = kinematics.rotation_from_rotvec(q[:3])
-        wrench, _, fn = element.evaluate(rotation, q[3:6], dq[:3], dq[3:6], np.zeros(4))
+        wrench, _, fn = element.evaluate_reference(rotation, q[3:6], dq[:3], dq[3:6], np.zeros(4))
         wrench[3:] += buoy
         wrench[:3] += np.cross(rotation @ model.buoyancy_centre_body_m, buoy)
         cmd = np.zeros(model.skeleton.getNumDofs())
@@ -83,7 +83,7 @@ def test_friction_is_isotropic_in_the_ground_plane():
     for yaw in np.radians([0.0, 30.0, 45.0, 90.0, 200.0]):
         rotation = kinematics.rotation_from_rotvec(np.array([0.0, 0.0, yaw]))
         direction = rotation @ slip
-        wrench, _, _ = element.evaluate(rotation, np.array([0, 0, -0.003]), np.zeros(3),
+        wrench, _, _ = element.evaluate_reference(rotation, np.array([0, 0, -0.003]), np.zeros(3),
                                         direction, np.zeros(4))
         forces.append(rotation.T @ wrench[3:])
     assert_allclose(forces, np.tile(forces[0], (len(forces), 1)), rtol=1e-9, atol=1e-6)
@@ -116,3 +116,20 @@ def test_quaternions_round_trip_rotations():
     assert_allclose(back, rotations, atol=1e-12)
     for rv, rot in zip(rotvecs[:5], rotations[:5]):
         assert_allclose(kinematics.rotation_from_rotvec(rv), rot, atol=1e-12)
+
+
+def test_compiled_force_element_equals_the_numpy_reference():
+    vehicle = VehicleParams()
+    rng = np.random.default_rng(7)
+    for ground in (GroundParams(), GroundParams(points_along=16, points_across=2, exponent_n=1.0)):
+        element = contact.TrackContact(vehicle, ground)
+        for _ in range(200):
+            rotation = kinematics.rotation_from_rotvec(rng.normal(size=3) * [0.02, 0.02, 3.0])
+            origin = np.array([*rng.normal(size=2) * 10, rng.uniform(-0.006, 0.001)])
+            omega = rng.normal(size=3) * [0.01, 0.01, 0.05]
+            velocity = rng.normal(size=3) * [0.5, 0.5, 0.01]
+            belt = rng.uniform(0.0, 1.0, size=4)
+            w_ref, t_ref, _ = element.evaluate_reference(rotation, origin, omega, velocity, belt)
+            w, t = element.evaluate(rotation, origin, omega, velocity, belt)
+            assert_allclose(w, w_ref, rtol=1e-12, atol=1e-9)
+            assert_allclose(t, t_ref, rtol=1e-12, atol=1e-9)

@@ -86,7 +86,14 @@ def fit_ab(samples: pd.DataFrame, methods, min_radii: int, source: str) -> dict:
     if len(radii) < min_radii:
         raise ConfigError(f"fit.source '{source}' holds no usable runs: needs completed basic "
                           f"runs at {min_radii} or more radii, found {len(radii)}")
-    return {m: compensation.fit_method(samples, m) for m in methods}
+    fits = {}
+    for method in methods:
+        try:
+            fits[method] = compensation.fit_method(samples, method)
+        except ValueError as exc:
+            raise ConfigError(f"fit.source '{source}' cannot be fitted by method {method}: "
+                              f"{exc} (sample more angles: run.max_heading_deg)") from None
+    return fits
 
 
 def attach_alpha(fits: dict, alpha_source: Path) -> dict:

@@ -15,7 +15,7 @@ from frtv_dart.simulate import simulate
 from frtv_dart.steering import BasicSteering, CompensatedSteering
 from pipeline import coefficients_io, progress, runs
 from pipeline.config import RunSettings
-from pipeline.files import atomic_path, write_csv, write_json, write_parquet
+from pipeline.files import TMP_SUFFIX, atomic_path, write_csv, write_json, write_parquet
 
 
 class Prepared:
@@ -86,6 +86,7 @@ def summary_of(record: RunRecord, files: dict[str, str], log_wall_s: float) -> d
         "error_pct": {f"{row.theta_deg:g}": finite(row.error_pct)
                       for row in record.samples.itertuples()},
         "files": files,
+        "versions": versions(),
         "config_hash": runs.config_hash(record.config),
         "config": record.config,
     }
@@ -117,9 +118,24 @@ def _write_logs(record: RunRecord, out_dir: Path, log, sinks: dict) -> dict[str,
 
 
 def clear_outputs(out_dir: Path) -> None:
-    """Remove a previous run's outputs, summary first, so no mix of old and new can look whole."""
+    """Remove a previous run's outputs, summary first, so no mix of old and new can look whole,
+    and the temporary files of a run that was killed while writing."""
     for name in (runs.SUMMARY_FILE,) + runs.OUTPUT_FILES:
         (out_dir / name).unlink(missing_ok=True)
+    for stale in out_dir.glob(f".*{TMP_SUFFIX}"):
+        stale.unlink(missing_ok=True)
+
+
+def versions() -> dict[str, str]:
+    """Versions of what decides a run's numbers, for summary.json."""
+    from importlib import metadata
+    out = {}
+    for package in ("frtv-dart", "dartpy", "numpy", "numba"):
+        try:
+            out[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package] = "not installed"
+    return out
 
 
 def write_run(record: RunRecord, out_dir: Path, log, sinks: dict | None = None) -> dict:
