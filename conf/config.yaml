@@ -9,7 +9,7 @@ defaults:
   - study: source
   - _self_
 
-stage: simulate   # simulate | index | fit | report | study
+stage: study      # study (the whole study) | simulate | index | fit | report
 resume: true      # skip a run whose folder already holds it, complete, with the same config
 
 index:

@@ -12,6 +12,7 @@ import pandas as pd
 
 from frtv_dart import kinematics, metrics
 from frtv_dart.contact import TrackContact
+from frtv_dart.forces import VehicleForces
 from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
 from frtv_dart.record import (STATUS_COMPLETED, STATUS_FAILED, STATUS_TIME_LIMIT,
                               TRAJECTORY_COLUMNS, RunRecord)
@@ -77,30 +78,19 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
     sr = vehicle.sprocket_radius_m
     sign = 1.0 if run.direction == "right" else -1.0
 
-    commands = np.zeros(skeleton.getNumDofs())
-    buoyancy_n = model.buoyancy_force_n
-    buoyancy_height_m = float(model.buoyancy_centre_body_m[2])
-    # The sprocket axis is body -x (see vehicle.py); world axis = -rotation[:, 0].
+    # The sprocket axis is body -x (see vehicle.py), as VehicleForces assumes.
     assert tuple(model.sprocket_axis_body) == (-1.0, 0.0, 0.0)
+    forces = VehicleForces(contact, sr, model.buoyancy_force_n,
+                           float(model.buoyancy_centre_body_m[2]))
     set_torques = [body.setExtTorque for body in sprocket_bodies]
+    torques, commands = forces.torques, forces.commands
 
-    def apply_forces(q, dq, omega_cmd):
-        rotation = kinematics.rotation_from_rotvec(q)
-        wrench, traction = contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * sr)
-        commands[:6] = wrench
-        # Buoyancy: (0, 0, F) at the centre of buoyancy, h along the body's z axis.
-        commands[0] += buoyancy_height_m * rotation[1, 2] * buoyancy_n
-        commands[1] -= buoyancy_height_m * rotation[0, 2] * buoyancy_n
-        commands[5] += buoyancy_n
-        # The ground's pull on each belt loads its sprocket; the row carries the reaction.
-        axis_world = -rotation[:, 0]
-        load = -sr * traction
-        for set_torque, torque in zip(set_torques, load):
-            set_torque(torque * axis_world)
-        commands[:3] -= load.sum() * axis_world
-        commands[6:] = omega_cmd
+    def apply_forces(q, dq, omega_cmd) -> float:
+        heading = forces.update(q, dq, omega_cmd)
+        for set_torque, torque in zip(set_torques, torques):
+            set_torque(torque)
         skeleton.setCommands(commands)
-        return rotation
+        return heading
 
     # Settle on the ground with the sprockets held still.
     zero = np.zeros(n_rows)
@@ -127,13 +117,11 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
         q = skeleton.getPositions()
         dq = skeleton.getVelocities()
         omega_cmd = steering.sprocket_speeds_rad_s(t, theta)
-        rotation = apply_forces(q, dq, omega_cmd)
-        forward = rotation[:, 1]
-        heading = math.degrees(math.atan2(forward[0], forward[1]))
+        heading = apply_forces(q, dq, omega_cmd)
         theta += sign * kinematics.wrap_deg(heading - heading_prev)
         heading_prev = heading
         if step % watch.every == 0:
-            fault = watch.check(t, q, dq, rotation)
+            fault = watch.check(t, q, dq, forces.rotation)
             if fault:
                 recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
                 status, reason = STATUS_FAILED, fault

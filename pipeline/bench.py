@@ -86,8 +86,8 @@ def _per_call_us(fn, n: int) -> float:
 
 def step_split(n: int = 4000) -> dict:
     """Microseconds per step of each part of the loop, each timed alone on a settled vehicle."""
-    from frtv_dart import kinematics
     from frtv_dart.contact import TrackContact
+    from frtv_dart.forces import VehicleForces
     from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
     from frtv_dart.simulate import _Recorder
     from frtv_dart.steering import BasicSteering
@@ -97,40 +97,32 @@ def step_split(n: int = 4000) -> dict:
     model = build_model(vehicle, ground, sim.dt_s)
     place(model, 0.0)
     skeleton, world = model.skeleton, model.world
-    contact = TrackContact(vehicle, ground)
+    forces = VehicleForces(TrackContact(vehicle, ground), vehicle.sprocket_radius_m,
+                           model.buoyancy_force_n, float(model.buoyancy_centre_body_m[2]))
     law = BasicSteering(vehicle, run)
     q, dq = skeleton.getPositions(), skeleton.getVelocities()
-    rotation = kinematics.rotation_from_rotvec(q)
-    contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * 0.2245)  # compile / load
-    commands = np.zeros(skeleton.getNumDofs())
+    omega = law.sprocket_speeds_rad_s(3.0, 10.0)
+    forces.update(q, dq, omega)  # compile or load the kernel first
     bodies = [j.getChildBodyNode() for j in model.sprockets]
     recorder = _Recorder(skeleton.getNumDofs(), 4, capacity=n + 1)
-    axis = np.array([-1.0, 0.0, 0.0])
-
-    def readout():
-        q = skeleton.getPositions()
-        skeleton.getVelocities()
-        r = kinematics.rotation_from_rotvec(q)
-        np.degrees(np.arctan2(r[0, 1], r[1, 1]))
 
     def apply():
-        for body in bodies:
-            body.setExtTorque(axis)
-        skeleton.setCommands(commands)
+        for body, torque in zip(bodies, forces.torques):
+            body.setExtTorque(torque)
+        skeleton.setCommands(forces.commands)
 
     def dart_step():
-        skeleton.setCommands(commands)
+        skeleton.setCommands(forces.commands)
         world.step()
         skeleton.getJointConstraintImpulses()
 
     parts = {
         "dart_step": _per_call_us(dart_step, n),
-        "contact_force_element": _per_call_us(
-            lambda: contact.evaluate(rotation, q[3:6], dq[:3], dq[3:6], dq[6:] * 0.2245), n),
-        "steering_law": _per_call_us(lambda: law.sprocket_speeds_rad_s(3.0, 10.0), n),
-        "state_readout": _per_call_us(readout, n),
+        "force_element": _per_call_us(lambda: forces.update(q, dq, omega), n),
         "apply_forces": _per_call_us(apply, n),
-        "recording": _per_call_us(lambda: recorder.add(1.0, q, dq, commands[6:], commands[6:], 1.0), n),
+        "steering_law": _per_call_us(lambda: law.sprocket_speeds_rad_s(3.0, 10.0), n),
+        "state_readout": _per_call_us(lambda: (skeleton.getPositions(), skeleton.getVelocities()), n),
+        "recording": _per_call_us(lambda: recorder.add(1.0, q, dq, omega, omega, 1.0), n),
     }
     bare_model = build_model(vehicle, ground, sim.dt_s)  # same bodies, nothing between steps
     place(bare_model, 0.0)

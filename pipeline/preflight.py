@@ -130,12 +130,13 @@ def preflight(argv: list[str]) -> None:
     config.register_resolvers()
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(Path(config.CONF_DIR)), version_base="1.3"):
-        try:
-            compose(config_name="config", overrides=jobs[0] + hydra_overrides,
-                    return_hydra_config=True)
+        try:  # the first job with Hydra's own settings (launcher, dirs) checked too
+            first = compose(config_name="config", overrides=jobs[0] + hydra_overrides,
+                            return_hydra_config=True)
         except Exception as exc:
             raise ConfigError(_one_line(exc)) from None
-        for job in jobs:
+        check_job(first)
+        for job in jobs[1:]:
             try:
                 cfg = compose(config_name="config", overrides=job)
             except Exception as exc:

@@ -133,3 +133,26 @@ def test_compiled_force_element_equals_the_numpy_reference():
             w, t = element.evaluate(rotation, origin, omega, velocity, belt)
             assert_allclose(w, w_ref, rtol=1e-12, atol=1e-9)
             assert_allclose(t, t_ref, rtol=1e-12, atol=1e-9)
+
+
+def test_compiled_step_forces_equal_the_numpy_assembly():
+    from frtv_dart.forces import VehicleForces
+
+    vehicle, ground = VehicleParams(), GroundParams()
+    model = build_model(vehicle, ground, 0.005)
+    forces = VehicleForces(contact.TrackContact(vehicle, ground), vehicle.sprocket_radius_m,
+                           model.buoyancy_force_n, float(model.buoyancy_centre_body_m[2]))
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = np.concatenate([rng.normal(size=3) * [0.02, 0.02, 3.0],
+                            [*rng.normal(size=2) * 5, rng.uniform(-0.006, 0.001)], np.zeros(4)])
+        dq = np.concatenate([rng.normal(size=3) * 0.02, rng.normal(size=3) * 0.5,
+                             rng.uniform(0, 4, size=4)])
+        omega_cmd = rng.uniform(0, 4, size=4)
+        heading = forces.update(q, dq, omega_cmd)
+        commands, torques = forces.reference(q, dq, omega_cmd)
+        assert_allclose(forces.commands, commands, rtol=1e-12, atol=1e-8)
+        assert_allclose(forces.torques, torques, rtol=1e-12, atol=1e-8)
+        rotation = kinematics.rotation_from_rotvec(q)
+        assert_allclose(forces.rotation, rotation, atol=1e-14)
+        assert_allclose(heading, kinematics.heading_deg(rotation))
