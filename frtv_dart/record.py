@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 import pandas as pd
 
 STATUS_COMPLETED = "completed"
@@ -64,3 +65,14 @@ class RunRecord:
         if self.reason:
             head += f" ({self.reason})"
         return head + f"; {self.sim_time_s:.1f} s simulated in {self.wall_s:.2f} s wall"
+
+
+def rows_at_rate(series: pd.DataFrame, rate_hz: float | None) -> pd.DataFrame:
+    """Rows of a time series (column ``t_s``) at a lower rate: the first row at or after each
+    multiple of 1/rate_hz, plus the last row. None keeps every row."""
+    if rate_hz is None or len(series) == 0:
+        return series
+    t = series["t_s"].to_numpy()
+    ticks = np.arange(0.0, t[-1] + 1e-12, 1.0 / rate_hz)
+    idx = np.clip(np.searchsorted(t, ticks - 1e-9), 0, len(t) - 1)
+    return series.iloc[np.unique(np.append(idx, len(t) - 1))].reset_index(drop=True)

@@ -15,7 +15,7 @@ from frtv_dart.contact import TrackContact
 from frtv_dart.forces import VehicleForces
 from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
 from frtv_dart.record import (STATUS_COMPLETED, STATUS_FAILED, STATUS_TIME_LIMIT,
-                              TRAJECTORY_COLUMNS, RunRecord)
+                              TRAJECTORY_COLUMNS, RunRecord, rows_at_rate)
 from frtv_dart.steering import SteeringLaw
 from frtv_dart.vehicle import build_model, place
 
@@ -87,8 +87,8 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
 
     def apply_forces(q, dq, omega_cmd) -> float:
         heading = forces.update(q, dq, omega_cmd)
-        for set_torque, torque in zip(set_torques, torques):
-            set_torque(torque)
+        for set_torque, row_torque in zip(set_torques, torques):
+            set_torque(row_torque)
         skeleton.setCommands(commands)
         return heading
 
@@ -110,6 +110,7 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
     heading_prev = heading0
     progress_every = max(1, int(round(1.0 / dt)))
     watch = _Watchdog(sim, run, dt)
+    torque = np.zeros(n_rows)  # the motor torque of the last step, for rows that end the run
     wall_start = time.perf_counter()
     step = 0
     for step in range(max_steps + 1):
@@ -123,19 +124,19 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
         if step % watch.every == 0:
             fault = watch.check(t, q, dq, forces.rotation)
             if fault:
-                recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
+                recorder.add(t, q, dq, omega_cmd, torque, theta)
                 status, reason = STATUS_FAILED, fault
                 break
         if theta >= run.max_heading_deg:
-            recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
+            recorder.add(t, q, dq, omega_cmd, torque, theta)
             status, reason = STATUS_COMPLETED, ""
             break
         if step == max_steps:
-            recorder.add(t, q, dq, omega_cmd, np.zeros(n_rows), theta)
+            recorder.add(t, q, dq, omega_cmd, torque, theta)
             break
         world.step()
-        impulses = skeleton.getJointConstraintImpulses()[6:]
-        recorder.add(t, q, dq, omega_cmd, impulses / dt, theta)
+        torque = skeleton.getJointConstraintImpulses()[6:] / dt
+        recorder.add(t, q, dq, omega_cmd, torque, theta)
         if progress is not None and step % progress_every == 0:
             progress(theta, t)
     wall_s = time.perf_counter() - wall_start
@@ -145,7 +146,7 @@ def simulate(vehicle: VehicleParams, ground: GroundParams, sim: SimParams, run: 
         recorder.view("theta"), trajectory_full["x_m"].to_numpy(),
         trajectory_full["y_m"].to_numpy(), run.radius_m, run.direction,
         metrics.sample_angles_deg(run.max_heading_deg, run.theta_step_deg))
-    trajectory = _resample(trajectory_full, sim.output_rate_hz)
+    trajectory = rows_at_rate(trajectory_full, sim.output_rate_hz)
     config = {"vehicle": asdict(vehicle), "ground": asdict(ground), "sim": asdict(sim),
               "run": asdict(run), "steering": dict(steering_config or {"law": steering.name})}
     return RunRecord(config=config, status=status, reason=reason,
@@ -218,14 +219,3 @@ def _derive(rec: _Recorder, q0: np.ndarray, heading0_deg: float) -> pd.DataFrame
         columns[f"row_{i + 1}_actual_rad_s"] = dq[:, 6 + i]
         columns[f"row_{i + 1}_torque_n_m"] = torque[:, i]
     return pd.DataFrame(columns, columns=TRAJECTORY_COLUMNS)
-
-
-def _resample(full: pd.DataFrame, rate_hz: float) -> pd.DataFrame:
-    """The per-step series at the output rate: every step nearest a multiple of 1/rate,
-    plus the last step."""
-    t = full["t_s"].to_numpy()
-    if len(t) == 0:
-        return full
-    grid = np.arange(0.0, t[-1] + 1e-12, 1.0 / rate_hz)
-    idx = np.unique(np.append(np.clip(np.searchsorted(t, grid - 1e-9), 0, len(t) - 1), len(t) - 1))
-    return full.iloc[idx].reset_index(drop=True)

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from frtv_dart import metrics
-from frtv_dart.record import RunRecord
+from frtv_dart.record import RunRecord, rows_at_rate
 
 WORLD = "world"
 VEHICLE = "world/vehicle"
@@ -34,13 +34,8 @@ class Box:
 
 
 def log_rows(trajectory: pd.DataFrame, rate_hz: float | None) -> pd.DataFrame:
-    """The trajectory rows to log: all of them, or the ones nearest each 1/rate_hz tick."""
-    if rate_hz is None or len(trajectory) == 0:
-        return trajectory
-    t = trajectory["t_s"].to_numpy()
-    grid = np.arange(0.0, t[-1] + 1e-12, 1.0 / rate_hz)
-    idx = np.unique(np.append(np.clip(np.searchsorted(t, grid - 1e-9), 0, len(t) - 1), len(t) - 1))
-    return trajectory.iloc[idx].reset_index(drop=True)
+    """The trajectory rows to log at ``rate_hz`` (all of them for None)."""
+    return rows_at_rate(trajectory, rate_hz)
 
 
 def body_box(config: dict) -> Box:
