@@ -69,9 +69,16 @@ def main(cfg: DictConfig):
         sys.exit(2)
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"warning: {message}\n"
+
+
 def entry() -> None:
     """Console-script entry: check every job first, then hand over to Hydra."""
+    import warnings
+
     from pipeline.preflight import preflight
+    warnings.formatwarning = _one_line_warning  # a skipped folder is one line, not a code dump
     try:
         preflight(sys.argv[1:])
     except ConfigError as exc:

@@ -160,7 +160,10 @@ def time_study(repeats: int) -> dict:
                      for k in range(repeats)]
             out[f"study_{name}_s"] = statistics.median(walls)
             sweep = ["-m", "stage=simulate", "run.radius_m=30,40,50,60", "run.speed_m_s=0.5,0.7"]
-            for label, heavier in (("sweep8", []), ("sweep8_dt1ms", ["sim.dt_s=0.001"])):
+            variants = [("sweep8", []), ("sweep8_dt1ms", ["sim.dt_s=0.001"])]
+            if name == "default":
+                variants.append(("sweep8_logoff", ["log=off"]))
+            for label, heavier in variants:
                 walls = [_pipeline(sweep + heavier + extra
                                    + [f"hydra.sweep.dir={tmp}/{label}_{name}_{k}"])
                          for k in range(repeats)]
@@ -168,6 +171,7 @@ def time_study(repeats: int) -> dict:
     out["study_speedup"] = out["study_default_s"] / out["study_joblib_2_s"]
     out["sweep8_speedup"] = out["sweep8_default_s"] / out["sweep8_joblib_2_s"]
     out["sweep8_dt1ms_speedup"] = out["sweep8_dt1ms_default_s"] / out["sweep8_dt1ms_joblib_2_s"]
+    out["sweep8_logging_share"] = out["sweep8_default_s"] / out["sweep8_logoff_default_s"] - 1
     return out
 
 
@@ -221,6 +225,8 @@ def main(argv: list[str] | None = None) -> dict:
               f"{s['study_joblib_2_s']:.1f} s ({s['study_speedup']:.2f} x)")
         print(f"8-run sweep: 1 worker {s['sweep8_default_s']:.1f} s, 2 workers "
               f"{s['sweep8_joblib_2_s']:.1f} s ({s['sweep8_speedup']:.2f} x)")
+        print(f"logging adds {100 * s['sweep8_logging_share']:.1f} % to the 8-run sweep "
+              f"({s['sweep8_logoff_default_s']:.1f} s with log=off)")
         print(f"the same at sim.dt_s=0.001 (5x the steps): 1 worker {s['sweep8_dt1ms_default_s']:.1f} s, "
               f"2 workers {s['sweep8_dt1ms_joblib_2_s']:.1f} s ({s['sweep8_dt1ms_speedup']:.2f} x)")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -173,3 +173,18 @@ def test_a_bad_job_in_a_sweep_refuses_the_whole_sweep_before_it_starts(tmp_path)
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "run.radius_m must be in [1, 10000] m, got -5" in proc.stderr
     assert not (tmp_path / "sweep").exists()
+
+
+@pytest.mark.parametrize("stage", ["fit", "report"])
+def test_a_source_without_usable_runs_is_refused_in_one_line(tmp_path, stage):
+    empty = tmp_path / "empty_sweep"
+    (empty / "basic_right_r30_v0.7").mkdir(parents=True)  # a run folder that never finished
+    out = tmp_path / "job"
+    proc = subprocess.run(pipeline_command(f"stage={stage}", f"{stage}.source={empty}",
+                                           f"hydra.run.dir={out}"),
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
+    assert len(errors) == 1 and f"{stage}.source" in errors[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
