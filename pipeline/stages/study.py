@@ -2,7 +2,8 @@
 
 Per speed: basic sweep -> fit of a, b -> alpha pass (a, b compensation alone) -> fit of alpha
 -> compensated sweep (-> held-out sweep) ; then one report over everything. Sweeps run as Hydra
-multiruns with the launcher this job was given; a sweep reuses its complete runs.
+multiruns (new processes) with the launcher this job was given, and reuse their complete runs;
+the fits and the report are quick and run in this process.
 """
 
 from __future__ import annotations
@@ -61,10 +62,12 @@ class _Runner:
             self.failed.append(f"{sweep_dir.name}/{row.run}: {row.status} {row.reason}".strip())
 
     def fit(self, out_dir: Path, source: Path, alpha_source: Path | None = None) -> Path:
-        args = ["stage=fit", f"fit.source={source}", f"hydra.run.dir={out_dir}"]
-        if alpha_source is not None:
-            args.append(f"fit.alpha_source={alpha_source}")
-        self.call(*args)
+        """The fit stage, in this process: it takes a second, a new process would take two."""
+        from pipeline.stages import fit
+        print(f"study: fit {out_dir}", flush=True)
+        fit.main(app_config.FitConfig(source=str(source),
+                                      alpha_source=str(alpha_source) if alpha_source else None),
+                 out_dir)
         return out_dir / COEFFICIENTS_FILE
 
 
@@ -93,8 +96,8 @@ def main(cfg: DictConfig, out_dir: Path) -> int:
                 runner.sweep(base / "heldout", study.heldout_radii_m, speed,
                              "steering=compensated", f"steering.coefficients={full}",
                              f"steering.method={methods}")
-        runner.call("stage=report", f"report.source={out_dir}",
-                    f"hydra.run.dir={out_dir / 'report'}")
+        from pipeline.stages import report
+        report.main(app_config.ReportConfig(source=str(out_dir)), out_dir / "report")
     except StudyStepFailed as exc:
         raise ConfigError(f"study: {exc}") from None
     if runner.failed:
