@@ -188,3 +188,13 @@ def test_a_source_without_usable_runs_is_refused_in_one_line(tmp_path, stage):
     assert len(errors) == 1 and f"{stage}.source" in errors[0], proc.stderr
     assert "Traceback" not in proc.stderr
     assert not out.exists()
+
+
+def test_a_study_whose_runs_fail_exits_non_zero_naming_them(tmp_path):
+    proc = subprocess.run(pipeline_command("study.radii_m=[30,40]", "log=off",
+                                           "sim.max_tilt_deg=0.001", f"hydra.run.dir={tmp_path}"),
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0
+    assert "these runs did not complete" in proc.stderr
+    assert "basic_right_r30_v0.7" in proc.stderr and "tipped" in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("error: fit.source")

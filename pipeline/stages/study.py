@@ -71,6 +71,13 @@ class _Runner:
         return out_dir / COEFFICIENTS_FILE
 
 
+def _list_failed(failed: list[str]) -> None:
+    if failed:
+        print("study: these runs did not complete:", file=sys.stderr)
+        for item in failed:
+            print(f"  {item}", file=sys.stderr)
+
+
 class StudyStepFailed(RuntimeError):
     """A sub-job of the study exited non-zero."""
 
@@ -99,11 +106,13 @@ def main(cfg: DictConfig, out_dir: Path) -> int:
         from pipeline.stages import report
         report.main(app_config.ReportConfig(source=str(out_dir)), out_dir / "report")
     except StudyStepFailed as exc:
+        _list_failed(runner.failed)
         raise ConfigError(f"study: {exc}") from None
+    except ConfigError:
+        _list_failed(runner.failed)  # e.g. a fit left with too few runs: say which failed
+        raise
     if runner.failed:
-        print("study: these runs did not complete:", file=sys.stderr)
-        for item in runner.failed:
-            print(f"  {item}", file=sys.stderr)
+        _list_failed(runner.failed)
         sys.exit(1)
     print(f"study: done -> {out_dir} (report: {out_dir / 'report' / 'report.html'})", flush=True)
     return 0
