@@ -1,3 +1,5 @@
-from pipeline.app import entry
+# Guarded: the log writer's child process (multiprocessing "spawn") imports this module too.
+if __name__ == "__main__":
+    from pipeline.app import entry
 
-entry()
+    entry()

@@ -73,12 +73,26 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"warning: {message}\n"
 
 
+def _will_log_runs(argv: list[str]) -> bool:
+    """Whether this command runs turns in this process and logs them (a cheap guess from
+    the command line; a wrong guess costs only time: without a helper, logs are written here)."""
+    if "stage=simulate" not in argv:
+        return False
+    if "log=off" in argv or {"log.mcap=false", "log.rerun=false"} <= set(argv):
+        return False
+    launcher = [a for a in argv if a.startswith("hydra/launcher=")]
+    return not launcher or launcher[-1] == "hydra/launcher=basic"
+
+
 def entry() -> None:
     """Console-script entry: check every job first, then hand over to Hydra."""
     import warnings
 
     from pipeline.preflight import preflight
     warnings.formatwarning = _one_line_warning  # a skipped folder is one line, not a code dump
+    from pipeline.sinks import writer
+    if _will_log_runs(sys.argv[1:]):
+        writer.start()  # its imports overlap ours and the simulation
     try:
         preflight(sys.argv[1:])
     except ConfigError as exc:
@@ -86,4 +100,7 @@ def entry() -> None:
         sys.exit(2)
     config.register()
     config.register_resolvers()
-    main()
+    try:
+        main()
+    finally:
+        writer.drain()  # every run handed to the log writer is whole before we exit

@@ -206,7 +206,8 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"  {label}: loop {r['loop_wall_s']:.3f} s -> {r['real_time_factor_loop']:.0f}x real "
               f"time; process {r['process_wall_s']:.2f} s -> {r['real_time_factor_process']:.1f}x")
     print(f"  logging adds {100 * t['logging_share_of_process']:.1f} % to the process wall time "
-          f"({1000 * on['log_wall_s']:.0f} ms writing = {100 * t['logging_share_of_loop']:.1f} % of the loop)")
+          f"(writing takes {1000 * on['log_wall_s']:.0f} ms, {100 * t['logging_share_of_loop']:.1f} % "
+          "of the loop, in the log-writer process)")
     print(f"one step, us (each part timed alone): " + ", ".join(
         f"{k} {v:.1f}" for k, v in split["parts_us"].items()))
     print(f"  whole step {split['whole_step_us']:.1f} us = {split['whole_over_bare']:.2f} x the bare "

@@ -15,7 +15,9 @@ class SweepIndex(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         if config.get("stage") != "simulate":
             return
+        from pipeline.sinks import writer
         from pipeline.stages.index import build_index, describe
+        writer.drain()  # the runs' summaries may still be being written
         sweep_dir = Path(config.hydra.sweep.dir)
         if sweep_dir.is_dir():
             print(describe(build_index(sweep_dir), sweep_dir), flush=True)

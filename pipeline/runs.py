@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import warnings
 from pathlib import Path
 
@@ -99,3 +100,38 @@ def load_runs(root: Path, with_trajectory: bool = False) -> tuple[list[RunRecord
             problems.append(str(exc))
             warnings.warn(f"skipping run folder: {exc}", stacklevel=2)
     return records, problems
+
+
+def summary_of(record: RunRecord, files: dict[str, str], log_wall_s: float) -> dict:
+    """What summary.json holds for a run."""
+    def finite(value: float):
+        return value if math.isfinite(value) else None
+
+    return {
+        "status": record.status,
+        "reason": record.reason,
+        "sim_time_s": record.sim_time_s,
+        "wall_s": record.wall_s,
+        "log_wall_s": log_wall_s,
+        "steps": record.steps,
+        "error_mm": {f"{row.theta_deg:g}": finite(row.error_mm)
+                     for row in record.samples.itertuples()},
+        "error_pct": {f"{row.theta_deg:g}": finite(row.error_pct)
+                      for row in record.samples.itertuples()},
+        "files": files,
+        "versions": versions(),
+        "config_hash": config_hash(record.config),
+        "config": record.config,
+    }
+
+
+def versions() -> dict[str, str]:
+    """Versions of what decides a run's numbers, for summary.json."""
+    from importlib import metadata
+    out = {}
+    for package in ("frtv-dart", "dartpy", "numpy", "numba"):
+        try:
+            out[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package] = "not installed"
+    return out

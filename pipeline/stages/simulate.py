@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -15,7 +14,8 @@ from frtv_dart.simulate import simulate
 from frtv_dart.steering import BasicSteering, CompensatedSteering
 from pipeline import coefficients_io, progress, runs
 from pipeline.config import RunSettings
-from pipeline.files import TMP_SUFFIX, atomic_path, write_csv, write_json, write_parquet
+from pipeline.files import TMP_SUFFIX, write_csv, write_parquet
+from pipeline.sinks import writer
 
 
 class Prepared:
@@ -69,54 +69,6 @@ def run_simulation(settings: RunSettings, progress_cb=None,
     return record
 
 
-def summary_of(record: RunRecord, files: dict[str, str], log_wall_s: float) -> dict:
-    """What summary.json holds for a run."""
-    def finite(value: float):
-        return value if math.isfinite(value) else None
-
-    return {
-        "status": record.status,
-        "reason": record.reason,
-        "sim_time_s": record.sim_time_s,
-        "wall_s": record.wall_s,
-        "log_wall_s": log_wall_s,
-        "steps": record.steps,
-        "error_mm": {f"{row.theta_deg:g}": finite(row.error_mm)
-                     for row in record.samples.itertuples()},
-        "error_pct": {f"{row.theta_deg:g}": finite(row.error_pct)
-                      for row in record.samples.itertuples()},
-        "files": files,
-        "versions": versions(),
-        "config_hash": runs.config_hash(record.config),
-        "config": record.config,
-    }
-
-
-def load_sinks(log) -> dict:
-    """The enabled sinks' writers, imported once up front (rerun's import alone takes ~0.3 s)."""
-    sinks = {}
-    if log.mcap:
-        from pipeline.sinks.mcap_sink import write_mcap
-        sinks["mcap"] = write_mcap
-    if log.rerun:
-        from pipeline.sinks.rerun_sink import write_rrd
-        sinks["rerun"] = write_rrd
-    return sinks
-
-
-def _write_logs(record: RunRecord, out_dir: Path, log, sinks: dict) -> dict[str, str]:
-    files = {}
-    if "mcap" in sinks:
-        with atomic_path(out_dir / runs.MCAP_FILE) as tmp, open(tmp, "wb") as stream:
-            sinks["mcap"](record, stream, rate_hz=log.rate_hz)
-        files["mcap"] = runs.MCAP_FILE
-    if "rerun" in sinks:
-        with atomic_path(out_dir / runs.RRD_FILE) as tmp:
-            sinks["rerun"](record, tmp, rate_hz=log.rate_hz, recording_name=out_dir.name)
-        files["rerun"] = runs.RRD_FILE
-    return files
-
-
 def clear_outputs(out_dir: Path) -> None:
     """Remove a previous run's outputs, summary first, so no mix of old and new can look whole,
     and the temporary files of a run that was killed while writing."""
@@ -126,32 +78,16 @@ def clear_outputs(out_dir: Path) -> None:
         stale.unlink(missing_ok=True)
 
 
-def versions() -> dict[str, str]:
-    """Versions of what decides a run's numbers, for summary.json."""
-    from importlib import metadata
-    out = {}
-    for package in ("frtv-dart", "dartpy", "numpy", "numba"):
-        try:
-            out[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            out[package] = "not installed"
-    return out
+def write_run(record: RunRecord, out_dir: Path, log) -> None:
+    """Write a run's files; summary.json goes last, so its presence marks a whole run.
 
-
-def write_run(record: RunRecord, out_dir: Path, log, sinks: dict | None = None) -> dict:
-    """Write a run's files; summary.json goes last, so its presence marks a whole run."""
-    sinks = load_sinks(log) if sinks is None else sinks
+    The tables are written here; the logs and then the summary by ``writer.finish``, in the
+    log-writer process when this command started one (``writer.drain`` waits for it)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     files = {"trajectory": runs.TRAJECTORY_FILE, "samples": runs.SAMPLES_FILE}
     write_parquet(out_dir / runs.TRAJECTORY_FILE, record.trajectory)
     write_csv(out_dir / runs.SAMPLES_FILE, record.samples)
-    start = time.perf_counter()
-    if record.status != STATUS_FAILED:
-        files.update(_write_logs(record, out_dir, log, sinks))
-    log_wall_s = time.perf_counter() - start
-    summary = summary_of(record, files, log_wall_s)
-    write_json(out_dir / runs.SUMMARY_FILE, summary)
-    return summary
+    writer.finish(record, out_dir, log, files)
 
 
 def main(settings: RunSettings, out_dir: Path, resume: bool = True) -> RunRecord:
@@ -165,9 +101,8 @@ def main(settings: RunSettings, out_dir: Path, resume: bool = True) -> RunRecord
               f"({record.status})", flush=True)
         return record
     clear_outputs(out_dir)
-    sinks = load_sinks(settings.log)
     record = run_simulation(settings, progress.RunProgress(out_dir.name, settings.run.max_heading_deg),
                             prepared)
-    write_run(record, out_dir, settings.log, sinks)
+    write_run(record, out_dir, settings.log)
     print(f"{head}{out_dir.name}: {record.summary_line()}", flush=True)
     return record
