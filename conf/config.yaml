@@ -45,6 +45,9 @@ hydra:
                        run.radius_m, run.speed_m_s, fit.source, fit.alpha_source, report.source,
                        run.direction, log, log.mcap, log.rerun, log.rate_hz, index.source, resume,
                        hydra/launcher, hydra.launcher.n_jobs]
+  sweeper:
+    # Hydra's basic sweeper, minus a second composition of every job: the preflight did it.
+    _target_: hydra_plugins.frtv_dart_sweeper.checked_sweeper.CheckedSweeper
   callbacks:
     sweep_index:
       _target_: pipeline.callbacks.SweepIndex

@@ -23,6 +23,8 @@ from frtv_dart.params import ConfigError
 from pipeline import config
 
 _MULTIRUN_FLAGS = ("-m", "--multirun")
+# Commands whose every job has been checked in this process (see pipeline.sweeper).
+checked_commands: list[tuple[str, ...]] = []
 
 
 def _one_line(exc: Exception, override_hint: str = "") -> str:
@@ -172,3 +174,4 @@ def preflight(argv: list[str]) -> None:
     GlobalHydra.instance().clear()
     directory, key = _output_dir(hydra_overrides, multirun)
     _writable_dir(directory, key)
+    checked_commands.append(tuple(argv))
