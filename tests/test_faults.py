@@ -109,7 +109,8 @@ def test_fit_and_index_skip_a_corrupt_run_folder_naming_the_file(tmp_path):
     assert sweep.returncode == 0, sweep.stderr
     victim = next((tmp_path / "sweep").glob("basic_right_r50*"))
     (victim / "summary.json").write_text('{"status": "completed", "conf')  # truncated
-    records, problems = runs.load_runs(tmp_path / "sweep")
+    with pytest.warns(UserWarning, match="summary.json"):
+        records, problems = runs.load_runs(tmp_path / "sweep")
     assert len(records) == 2 and len(problems) == 1 and "summary.json" in problems[0]
 
     fit = subprocess.run(pipeline_command("stage=fit", f"fit.source={tmp_path / 'sweep'}",
