@@ -47,7 +47,7 @@ hydra:
                        hydra/launcher, hydra.launcher.n_jobs]
   sweeper:
     # Hydra's basic sweeper, minus a second composition of every job: the preflight did it.
-    _target_: hydra_plugins.frtv_dart_sweeper.checked_sweeper.CheckedSweeper
+    _target_: hydra_plugins.frtv_dart.checked_sweeper.CheckedSweeper
   callbacks:
     sweep_index:
       _target_: pipeline.callbacks.SweepIndex

@@ -154,8 +154,9 @@ def time_study(repeats: int) -> dict:
     """The whole study (python -m pipeline) and its basic sweep, sequential and on 2 workers."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, extra in (("default", []), ("joblib_2", ["hydra/launcher=joblib",
-                                                           "hydra.launcher.n_jobs=2"])):
+        for name, extra in (("default", []),
+                            ("joblib_2", ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]),
+                            ("forkpool_2", ["hydra/launcher=forkpool", "hydra.launcher.n_jobs=2"])):
             walls = [_pipeline(extra + [f"hydra.run.dir={tmp}/study_{name}_{k}"])
                      for k in range(repeats)]
             out[f"study_{name}_s"] = statistics.median(walls)
@@ -168,9 +169,9 @@ def time_study(repeats: int) -> dict:
                                    + [f"hydra.sweep.dir={tmp}/{label}_{name}_{k}"])
                          for k in range(repeats)]
                 out[f"{label}_{name}_s"] = statistics.median(walls)
-    out["study_speedup"] = out["study_default_s"] / out["study_joblib_2_s"]
-    out["sweep8_speedup"] = out["sweep8_default_s"] / out["sweep8_joblib_2_s"]
-    out["sweep8_dt1ms_speedup"] = out["sweep8_dt1ms_default_s"] / out["sweep8_dt1ms_joblib_2_s"]
+    for launcher in ("joblib_2", "forkpool_2"):
+        for label in ("study", "sweep8", "sweep8_dt1ms"):
+            out[f"{label}_speedup_{launcher}"] = out[f"{label}_default_s"] / out[f"{label}_{launcher}_s"]
     out["sweep8_logging_share"] = out["sweep8_default_s"] / out["sweep8_logoff_default_s"] - 1
     return out
 
@@ -222,14 +223,13 @@ def main(argv: list[str] | None = None) -> dict:
         + f" (32/8 = {sc['points_32_over_8']:.2f} x)")
     if "study" in result:
         s = result["study"]
-        print(f"whole study: default launcher {s['study_default_s']:.1f} s, joblib 2 workers "
-              f"{s['study_joblib_2_s']:.1f} s ({s['study_speedup']:.2f} x)")
-        print(f"8-run sweep: 1 worker {s['sweep8_default_s']:.1f} s, 2 workers "
-              f"{s['sweep8_joblib_2_s']:.1f} s ({s['sweep8_speedup']:.2f} x)")
+        for label, what in (("study", "whole study"), ("sweep8", "8-run sweep"),
+                            ("sweep8_dt1ms", "8-run sweep at sim.dt_s=0.001 (5x the steps)")):
+            print(f"{what}: default launcher {s[f'{label}_default_s']:.1f} s; 2 workers: joblib "
+                  f"{s[f'{label}_joblib_2_s']:.1f} s ({s[f'{label}_speedup_joblib_2']:.2f} x), "
+                  f"forkpool {s[f'{label}_forkpool_2_s']:.1f} s ({s[f'{label}_speedup_forkpool_2']:.2f} x)")
         print(f"logging adds {100 * s['sweep8_logging_share']:.1f} % to the 8-run sweep "
               f"({s['sweep8_logoff_default_s']:.1f} s with log=off)")
-        print(f"the same at sim.dt_s=0.001 (5x the steps): 1 worker {s['sweep8_dt1ms_default_s']:.1f} s, "
-              f"2 workers {s['sweep8_dt1ms_joblib_2_s']:.1f} s ({s['sweep8_dt1ms_speedup']:.2f} x)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"written to {args.out}")

@@ -77,10 +77,11 @@ def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert "tipped" in summary["reason"]
 
 
-@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local", "forkpool"])
 def test_parallel_launchers_give_the_same_runs_as_the_default(tmp_path, launcher):
     sweep(tmp_path / "seq", "log=off", "run.radius_m=30,40")
-    extra = ["hydra.launcher.n_jobs=2"] if launcher == "joblib" else ["hydra.launcher.timeout_min=10"]
+    extra = {"joblib": ["hydra.launcher.n_jobs=2"], "forkpool": ["hydra.launcher.n_jobs=2"],
+             "submitit_local": ["hydra.launcher.timeout_min=10"]}[launcher]
     sweep(tmp_path / "par", "log=off", "run.radius_m=30,40", f"hydra/launcher={launcher}", *extra)
     seq = pd.read_parquet(tmp_path / "seq" / "runs.parquet").sort_values("radius_m")
     par = pd.read_parquet(tmp_path / "par" / "runs.parquet").sort_values("radius_m")
