@@ -28,11 +28,14 @@ def warm_up() -> None:
     from pipeline.sinks import mcap_sink, rerun_sink  # noqa: F401  (imported for the workers)
     from pipeline.stages import simulate  # noqa: F401
 
-    forces = VehicleForces(TrackContact(VehicleParams(), GroundParams()), 0.2245, 1.0, 1.0)
-    forces.update(np.zeros(10), np.zeros(10), np.zeros(4))
+    vehicle = VehicleParams()
+    forces = VehicleForces(TrackContact(vehicle, GroundParams()), vehicle.sprocket_radius_m,
+                           buoyancy_n=1.0, buoyancy_height_m=1.0)
+    forces.update(np.zeros(10), np.zeros(10), np.zeros(4))  # loads the cached compiled kernel
 
 
 def execute(idx: int, overrides: list[str]) -> JobReturn:
+    """Run job ``idx`` in a forked worker, as Hydra runs a job, and return its outcome."""
     hydra_context, config, task_function = (INHERITED["hydra_context"], INHERITED["config"],
                                             INHERITED["task_function"])
     setup_globals()
@@ -46,9 +49,8 @@ def execute(idx: int, overrides: list[str]) -> JobReturn:
                   job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
     # Only the outcome travels back: the configs hold classes that do not pickle, and the
     # run's own record is on disk already.
-    value = ret._return_value
+    failure = None
     if ret.status != JobStatus.COMPLETED:
-        value = RuntimeError(f"{type(value).__name__}: {value}")
+        failure = RuntimeError(f"{type(ret._return_value).__name__}: {ret._return_value}")
     return JobReturn(overrides=ret.overrides, working_dir=ret.working_dir,
-                     task_name=ret.task_name, status=ret.status,
-                     _return_value=value if ret.status != JobStatus.COMPLETED else None)
+                     task_name=ret.task_name, status=ret.status, _return_value=failure)
