@@ -45,8 +45,13 @@ def execute(idx: int, overrides: list[str]) -> JobReturn:
         sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
         sweep_config.hydra.job.num = idx
     HydraConfig.instance().set_config(sweep_config)
-    ret = run_job(hydra_context=hydra_context, config=sweep_config, task_function=task_function,
-                  job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+    try:
+        ret = run_job(hydra_context=hydra_context, config=sweep_config,
+                      task_function=task_function, job_dir_key="hydra.sweep.dir",
+                      job_subdir_key="hydra.sweep.subdir")
+    except SystemExit as exc:  # a refused job must not kill the worker (the pool would wait)
+        return JobReturn(overrides=overrides, status=JobStatus.FAILED,
+                         _return_value=RuntimeError(f"job exited with status {exc.code}"))
     # Only the outcome travels back: the configs hold classes that do not pickle, and the
     # run's own record is on disk already.
     failure = None
