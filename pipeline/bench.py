@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"  logging adds {100 * t['logging_share_of_process']:.1f} % to the process wall time "
           f"(writing takes {1000 * on['log_wall_s']:.0f} ms, {100 * t['logging_share_of_loop']:.1f} % "
           "of the loop, in the log-writer process)")
-    print(f"one step, us (each part timed alone): " + ", ".join(
+    print("one step, us (each part timed alone): " + ", ".join(
         f"{k} {v:.1f}" for k, v in split["parts_us"].items()))
     print(f"  whole step {split['whole_step_us']:.1f} us = {split['whole_over_bare']:.2f} x the bare "
           f"DART step ({split['bare_dart_step_us']:.1f} us)")

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from frtv_dart import compensation
-from frtv_dart.compensation import Coefficients
+from frtv_dart.compensation import FORMS, Coefficients
 from frtv_dart.params import ConfigError
 from frtv_dart.record import STATUS_COMPLETED
 from pipeline import runs
@@ -142,7 +142,7 @@ def _term(coefficients, terms) -> str:
 
 def coefficients_markdown(coefficients: Coefficients) -> str:
     """The coefficients as a readable Markdown document."""
-    lines = [f"# Steering-compensation coefficients", "",
+    lines = ["# Steering-compensation coefficients", "",
              f"Vehicle `{coefficients.vehicle}`, speed {coefficients.speed_m_s:g} m/s; θ in degrees, "
              "radii and b in mm.", "",
              "R_C = (R_target − b(θ)) / (1 + a(θ)) (Eq. 9), R = R_C / α(θ) (Eq. 14).", ""]
@@ -153,7 +153,6 @@ def coefficients_markdown(coefficients: Coefficients) -> str:
             if curve is None:
                 lines.append(f"| {name} | not fitted | |")
                 continue
-            from frtv_dart.compensation import FORMS
             lines.append(f"| {name} | {_term(curve.coefficients, FORMS[curve.form])} | {curve.r2:.6f} |")
         lines += ["", "| θ (deg) | a (data) | a (fit) | b data (mm) | b fit (mm) | R² of Eq. 7 | α (fit) |",
                   "| --- | --- | --- | --- | --- | --- | --- |"]
