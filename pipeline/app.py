@@ -84,23 +84,38 @@ def _will_log_runs(argv: list[str]) -> bool:
     return not launcher or launcher[-1] == "hydra/launcher=basic"
 
 
+def _will_fork_pool(argv: list[str]) -> bool:
+    """Whether this command is a sweep on the fork-pool launcher (a cheap guess from the
+    command line; a wrong guess costs only time: without a warm pool the launcher warms up)."""
+    launcher = [a for a in argv if a.startswith("hydra/launcher=")]
+    return bool({"-m", "--multirun"} & set(argv)) and bool(launcher) \
+        and launcher[-1] == "hydra/launcher=forkpool"
+
+
 def entry() -> None:
     """Console-script entry: check every job first, then hand over to Hydra."""
     import warnings
 
+    from pipeline import forkpool
+    from pipeline.sinks import writer
+    argv = sys.argv[1:]
+    if _will_fork_pool(argv):
+        forkpool.start_warm_pool()  # it warms up on the other core while we start up
     from pipeline.preflight import preflight
     warnings.formatwarning = _one_line_warning  # a skipped folder is one line, not a code dump
-    from pipeline.sinks import writer
-    if _will_log_runs(sys.argv[1:]):
+    if _will_log_runs(argv):
         writer.start()  # its imports overlap ours and the simulation
     try:
-        preflight(sys.argv[1:])
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr, flush=True)
-        sys.exit(2)
-    config.register()
-    config.register_resolvers()
-    try:
-        main()
+        try:
+            preflight(argv)
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr, flush=True)
+            sys.exit(2)
+        config.register()
+        config.register_resolvers()
+        try:
+            main()
+        finally:
+            writer.drain()  # every run handed to the log writer is whole before we exit
     finally:
-        writer.drain()  # every run handed to the log writer is whole before we exit
+        forkpool.stop_warm_pool()

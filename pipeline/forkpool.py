@@ -1,5 +1,12 @@
 """The machinery of the fork-pool launcher (``hydra/launcher=forkpool``).
 
+Workers are forked from a process that has already imported what a job needs and loaded the
+compiled force element, so that they start warm. That process is, by preference, a *warm pool*
+forked at the command's entry (``start_warm_pool``): it warms up on the other core while the
+command itself composes and checks its config, and when the launcher hands it the sweep it
+forks the workers. Without one (the launcher chosen in a config file rather than on the
+command line, or the warm pool gone), the launcher warms up in its own process and forks.
+
 It lives outside the ``hydra_plugins`` package on purpose: Hydra's plugin scanner re-executes
 plugin modules, which would reset the state the forked workers inherit and redefine the
 functions they run.
@@ -7,21 +14,28 @@ functions they run.
 
 from __future__ import annotations
 
-from typing import Any
+import gc
+import multiprocessing
+import warnings
+from typing import Any, Sequence
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, run_job, setup_globals
-from omegaconf import open_dict
+from omegaconf import OmegaConf, open_dict
 
 # What the forked workers inherit instead of receiving it pickled with every job.
 INHERITED: dict[str, Any] = {}
 
+# Settings that set how long a turn takes, for ordering jobs longest first.
+_COST_KEYS = ("run.radius_m", "run.speed_m_s", "run.max_heading_deg", "sim.dt_s")
+
 
 def warm_up() -> None:
-    """Import the simulate stage and the sinks, and load the compiled kernel, before forking."""
+    """Import the simulate stage, the simulator and the sinks, and load the compiled kernel."""
     import numpy as np
 
+    import frtv_dart.simulate  # noqa: F401  (DART and the force element, for the workers)
     from frtv_dart.contact import TrackContact
     from frtv_dart.forces import VehicleForces
     from frtv_dart.params import GroundParams, VehicleParams
@@ -59,3 +73,117 @@ def execute(idx: int, overrides: list[str]) -> JobReturn:
         failure = RuntimeError(f"{type(ret._return_value).__name__}: {ret._return_value}")
     return JobReturn(overrides=ret.overrides, working_dir=ret.working_dir,
                      task_name=ret.task_name, status=ret.status, _return_value=failure)
+
+
+def expected_cost(config, overrides: Sequence[str]) -> float:
+    """Simulated steps of a job's turn, roughly (radius x heading / speed / dt), from its
+    overrides over the sweep's config; 0 when a value is not a plain number."""
+    values = {key: OmegaConf.select(config, key) for key in _COST_KEYS}
+    for override in overrides:
+        key, _, value = override.partition("=")
+        if key in values:
+            values[key] = value
+    try:
+        radius, speed, heading, dt = (float(values[k]) for k in _COST_KEYS)
+        return radius * heading / speed / dt
+    except (TypeError, ValueError, ZeroDivisionError):
+        return 0.0
+
+
+def run_jobs(jobs: list[tuple[int, list[str]]], workers: int) -> list[JobReturn]:
+    """Fork ``workers`` workers from this (warm) process and run ``jobs`` on them, longest
+    first so that no long turn is left alone at the end; results come back in job order."""
+    config = INHERITED["config"]
+    order = sorted(range(len(jobs)), key=lambda k: -expected_cost(config, jobs[k][1]))
+    # Keep the garbage collector off everything imported so far: a worker would otherwise
+    # walk (and copy, page by page) the whole inherited heap at each full collection.
+    gc.freeze()
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        done = pool.starmap(execute, [jobs[k] for k in order], chunksize=1)
+    results: list[JobReturn | None] = [None] * len(jobs)
+    for k, ret in zip(order, done):
+        results[k] = ret
+    return results  # type: ignore[return-value]
+
+
+class _WarmPool:
+    """The warm pool's process, and the pipe the launcher talks to it through."""
+
+    def __init__(self) -> None:
+        context = multiprocessing.get_context("fork")
+        self.conn, child = context.Pipe()
+        # Not a daemon: a daemon may not fork the workers. It exits when the pipe closes.
+        self.process = context.Process(target=_serve, args=(child, self.conn),
+                                       name="frtv-warm-pool")
+        self.process.start()
+        child.close()
+
+
+def _serve(conn, launcher_end) -> None:
+    """The warm pool: warm up, then run each sweep handed over until the pipe closes."""
+    import cloudpickle
+    launcher_end.close()  # our inherited copy of it would keep the pipe from ever closing
+    try:
+        try:
+            warm_up()
+        except Exception:  # an optimisation only: each job imports what it lacks itself
+            pass
+        while True:
+            try:
+                message = conn.recv_bytes()
+            except EOFError:
+                return
+            try:
+                state, jobs, workers = cloudpickle.loads(message)
+                INHERITED.update(state)
+                reply = ("ok", run_jobs(jobs, workers))
+            except Exception as exc:  # the launcher then runs the sweep itself
+                reply = ("error", f"{type(exc).__name__}: {exc}")
+            conn.send(reply)
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the command reports
+        return
+
+
+_warm_pool: _WarmPool | None = None
+
+
+def start_warm_pool() -> multiprocessing.process.BaseProcess:
+    """Fork the warm pool now, so that its warm-up overlaps this process's start-up; returns
+    its process."""
+    global _warm_pool
+    if _warm_pool is None:
+        _warm_pool = _WarmPool()
+    return _warm_pool.process
+
+
+def stop_warm_pool() -> None:
+    """Close the warm pool (it exits at once, or after its warm-up if still warming up)."""
+    global _warm_pool
+    pool, _warm_pool = _warm_pool, None
+    if pool is None:
+        return
+    pool.conn.close()
+    pool.process.join(timeout=10)
+    if pool.process.is_alive():
+        pool.process.kill()
+        pool.process.join()
+
+
+def run_on_warm_pool(state: dict[str, Any], jobs: list[tuple[int, list[str]]],
+                     workers: int) -> list[JobReturn] | None:
+    """Run a sweep on the warm pool; None when there is none or it failed before running it
+    (the caller then runs the sweep itself, and runs already whole are skipped by resume)."""
+    global _warm_pool
+    if _warm_pool is None or not _warm_pool.process.is_alive():
+        return None
+    import cloudpickle
+    try:
+        _warm_pool.conn.send_bytes(cloudpickle.dumps((state, jobs, workers)))
+        status, value = _warm_pool.conn.recv()
+    except (OSError, EOFError):
+        _warm_pool = None
+        return None
+    if status != "ok":
+        warnings.warn(f"the warm pool could not run the sweep ({value}); running it here")
+        return None
+    return value

@@ -6,7 +6,8 @@ import subprocess
 import pandas as pd
 import pytest
 
-from tests.conftest import ROOT, pipeline_command
+from pipeline import forkpool
+from tests.conftest import ROOT, compose_config, pipeline_command
 
 FAST = ["run.max_heading_deg=5", "sim.output_rate_hz=10"]
 
@@ -82,7 +83,9 @@ def test_parallel_launchers_give_the_same_runs_as_the_default(tmp_path, launcher
     sweep(tmp_path / "seq", "log=off", "run.radius_m=30,40")
     extra = {"joblib": ["hydra.launcher.n_jobs=2"], "forkpool": ["hydra.launcher.n_jobs=2"],
              "submitit_local": ["hydra.launcher.timeout_min=10"]}[launcher]
-    sweep(tmp_path / "par", "log=off", "run.radius_m=30,40", f"hydra/launcher={launcher}", *extra)
+    par_proc = sweep(tmp_path / "par", "log=off", "run.radius_m=30,40", f"hydra/launcher={launcher}",
+                     *extra)
+    assert "warm pool" not in par_proc.stderr  # forkpool: the warm pool ran the sweep
     seq = pd.read_parquet(tmp_path / "seq" / "runs.parquet").sort_values("radius_m")
     par = pd.read_parquet(tmp_path / "par" / "runs.parquet").sort_values("radius_m")
     assert list(par["status"]) == ["completed", "completed"]
@@ -90,6 +93,49 @@ def test_parallel_launchers_give_the_same_runs_as_the_default(tmp_path, launcher
     for a, b in zip(seq["trajectory_path"], par["trajectory_path"]):
         pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "seq" / a),
                                       pd.read_parquet(tmp_path / "par" / b))
+
+
+def test_forkpool_chosen_in_a_config_file_warms_up_itself_with_the_same_runs(tmp_path):
+    """A launcher picked by a config file, not on the command line, starts no warm pool at
+    the entry: the launcher then warms up in its own process and forks from it."""
+    (tmp_path / "cold.yaml").write_text(
+        "defaults:\n  - config\n  - override hydra/launcher: forkpool\n  - _self_\n")
+    sweep(tmp_path / "seq", "log=off", "run.radius_m=30,40")
+    proc = subprocess.run(
+        pipeline_command("--config-dir", str(tmp_path), "--config-name", "cold", "-m",
+                         "stage=simulate", *FAST, "log=off", "run.radius_m=30,40",
+                         f"hydra.sweep.dir={tmp_path / 'cold'}"),
+        capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "ForkPool(" in proc.stdout + proc.stderr
+    seq = pd.read_parquet(tmp_path / "seq" / "runs.parquet").sort_values("radius_m")
+    cold = pd.read_parquet(tmp_path / "cold" / "runs.parquet").sort_values("radius_m")
+    assert list(seq["error_mm_5"]) == list(cold["error_mm_5"])
+
+
+def test_the_warm_pool_exits_by_itself_once_the_command_closes_it():
+    process = forkpool.start_warm_pool()
+    forkpool.stop_warm_pool()
+    assert process.exitcode == 0  # it saw its pipe close, rather than being killed
+
+
+def test_a_dead_warm_pool_hands_the_sweep_back_to_the_launcher():
+    process = forkpool.start_warm_pool()
+    process.kill()
+    process.join()
+    try:
+        assert forkpool.run_on_warm_pool({}, [(0, [])], 1) is None
+    finally:
+        forkpool.stop_warm_pool()
+
+
+def test_jobs_are_ordered_by_the_length_of_their_turn():
+    cfg = compose_config()
+    cost = lambda *overrides: forkpool.expected_cost(cfg, overrides)  # noqa: E731
+    assert cost("run.radius_m=60") == pytest.approx(2 * cost("run.radius_m=30"))
+    assert cost("run.speed_m_s=1.4") == pytest.approx(cost("run.speed_m_s=0.7") / 2)
+    assert cost("sim.dt_s=0.001") > cost("run.max_heading_deg=80") > cost()
+    assert cost("run.radius_m=${oops}") == 0.0  # not a plain number: no guess, no error
 
 
 def test_index_stage_rebuilds_the_index_and_lists_incomplete_runs(tmp_path):

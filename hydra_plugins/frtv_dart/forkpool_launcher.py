@@ -1,17 +1,16 @@
-"""A Hydra launcher that runs jobs in worker processes forked from this one, once warm.
+"""A Hydra launcher that runs jobs in worker processes forked warm: imports done, kernel loaded.
 
 A turn simulates in a fraction of a second, less than a fresh worker takes to start and import
-(joblib's loky workers: about 1.3 s each). This launcher first imports what a job needs and
-loads the compiled force element in the launching process, then forks its workers, which start
-with all of it in memory. Jobs go to the workers one at a time, results come back in order.
-Linux only (fork); use hydra/launcher=joblib elsewhere.
+(joblib's loky workers: about 1.3 s each). This launcher forks its workers from a process that
+has already imported what a job needs and loaded the compiled force element (see
+``pipeline.forkpool``), so they start with all of it in memory. Jobs go to the workers one at a
+time, longest turn first; results come back in job order. Linux only (fork); use
+hydra/launcher=joblib elsewhere.
 """
 
 from __future__ import annotations
 
-import gc
 import logging
-import multiprocessing
 import os
 from pathlib import Path
 from typing import Sequence
@@ -23,6 +22,7 @@ from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig
 
 log = logging.getLogger(__name__)
+
 
 class ForkPoolLauncher(Launcher):
     """Runs a sweep's jobs on ``n_jobs`` forked workers (-1: one per CPU)."""
@@ -53,13 +53,12 @@ class ForkPoolLauncher(Launcher):
         for idx, overrides in enumerate(job_overrides):
             log.info(f"\t#{idx} : {' '.join(filter_overrides(overrides))}")
         from pipeline import forkpool
-        forkpool.warm_up()
-        forkpool.INHERITED.update(hydra_context=self.hydra_context, config=self.config,
-                                  task_function=self.task_function,
-                                  singletons=Singleton.get_state())
+        state = dict(hydra_context=self.hydra_context, config=self.config,
+                     task_function=self.task_function, singletons=Singleton.get_state())
         jobs = [(initial_job_idx + i, list(o)) for i, o in enumerate(job_overrides)]
-        # Keep the garbage collector off everything imported so far: a worker would otherwise
-        # walk (and copy, page by page) the whole inherited heap at each full collection.
-        gc.freeze()
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
-            return pool.starmap(forkpool.execute, jobs, chunksize=1)
+        results = forkpool.run_on_warm_pool(state, jobs, workers)
+        if results is None:  # no warm pool started at the entry: warm up here, then fork
+            forkpool.warm_up()
+            forkpool.INHERITED.update(state)
+            results = forkpool.run_jobs(jobs, workers)
+        return results

@@ -10,7 +10,6 @@ import pandas as pd
 
 from frtv_dart.record import STATUS_FAILED, TRAJECTORY_COLUMNS, RunRecord
 from frtv_dart.metrics import SAMPLE_COLUMNS
-from frtv_dart.simulate import simulate
 from frtv_dart.steering import BasicSteering, CompensatedSteering
 from pipeline import coefficients_io, progress, runs
 from pipeline.config import RunSettings
@@ -52,6 +51,10 @@ def record_config(settings: RunSettings) -> dict:
 def run_simulation(settings: RunSettings, progress_cb=None,
                    prepared: Prepared | None = None) -> RunRecord:
     """Simulate the configured turn (pure: no files). A model failure becomes a failed record."""
+    # Imported here, not at the top: checking a command's settings (Prepared) must not pay for
+    # loading DART and the compiled force element, the largest imports of a run.
+    from frtv_dart.simulate import simulate
+
     prepared = prepared or Prepared(settings)
     config = prepared.config
     start = time.perf_counter()
