@@ -131,7 +131,10 @@ def test_a_dead_warm_pool_hands_the_sweep_back_to_the_launcher():
 
 def test_jobs_are_ordered_by_the_length_of_their_turn():
     cfg = compose_config()
-    cost = lambda *overrides: forkpool.expected_cost(cfg, overrides)  # noqa: E731
+
+    def cost(*overrides):
+        return forkpool.expected_cost(cfg, overrides)
+
     assert cost("run.radius_m=60") == pytest.approx(2 * cost("run.radius_m=30"))
     assert cost("run.speed_m_s=1.4") == pytest.approx(cost("run.speed_m_s=0.7") / 2)
     assert cost("sim.dt_s=0.001") > cost("run.max_heading_deg=80") > cost()

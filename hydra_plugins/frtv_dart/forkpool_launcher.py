@@ -53,8 +53,8 @@ class ForkPoolLauncher(Launcher):
         for idx, overrides in enumerate(job_overrides):
             log.info(f"\t#{idx} : {' '.join(filter_overrides(overrides))}")
         from pipeline import forkpool
-        state = dict(hydra_context=self.hydra_context, config=self.config,
-                     task_function=self.task_function, singletons=Singleton.get_state())
+        state = {"hydra_context": self.hydra_context, "config": self.config,
+                 "task_function": self.task_function, "singletons": Singleton.get_state()}
         jobs = [(initial_job_idx + i, list(o)) for i, o in enumerate(job_overrides)]
         results = forkpool.run_on_warm_pool(state, jobs, workers)
         if results is None:  # no warm pool started at the entry: warm up here, then fork

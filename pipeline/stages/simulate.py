@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from frtv_dart.record import STATUS_FAILED, TRAJECTORY_COLUMNS, RunRecord
 from frtv_dart.metrics import SAMPLE_COLUMNS
+from frtv_dart.record import STATUS_FAILED, TRAJECTORY_COLUMNS, RunRecord
 from frtv_dart.steering import BasicSteering, CompensatedSteering
 from pipeline import coefficients_io, progress, runs
 from pipeline.config import RunSettings
