@@ -11,8 +11,9 @@ two versions can be compared:
   step of the same bodies with no contact forces and no Python work between steps;
 - peak memory of one run;
 - how wall time grows with simulated time (10, 20, 40 deg) and with contact points per row;
-- the whole study (``python -m pipeline``) with the default launcher and with joblib on 2
-  workers, and the sweep alone on 1 and 2 workers.
+- the whole study (``python -m pipeline``) with the default launcher and on 2 workers (joblib
+  and the fork-pool launcher), and sweeps of 8 and 32 runs on 1 and 2 workers, and what a
+  sweep command costs besides its runs.
 
 Every whole-run figure is the median of several whole processes; ratios are taken between
 figures measured in the same invocation.
@@ -150,28 +151,50 @@ def scaling(repeats: int) -> dict:
             "points_32_over_8": by_points["32"]["loop_wall_s"] / by_points["8"]["loop_wall_s"]}
 
 
+LAUNCHERS = {"default": [],
+             "forkpool_1": ["hydra/launcher=forkpool", "hydra.launcher.n_jobs=1"],
+             "forkpool_2": ["hydra/launcher=forkpool", "hydra.launcher.n_jobs=2"],
+             "joblib_2": ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]}
+SWEEPS = {
+    # The source's radii at two speeds.
+    "sweep8": ["-m", "stage=simulate", "run.radius_m=30,40,50,60", "run.speed_m_s=0.5,0.7"],
+    # A design-study sweep: eight radii at four speeds.
+    "sweep32": ["-m", "stage=simulate", "run.radius_m=range(30,70,5)",
+                "run.speed_m_s=0.5,0.6,0.7,0.8"],
+    # One 1 deg turn: what a sweep command costs besides its runs (start-up, index, exit).
+    "sweep1_tiny": ["-m", "stage=simulate", "run.max_heading_deg=1", "run.theta_step_deg=1"],
+}
+
+
+def time_commands(commands: dict[str, list[str]], repeats: int, tmp: str) -> dict[str, float]:
+    """Median wall time of each command; the commands take turns, so that a slow spell of
+    the machine falls on all of them rather than on one."""
+    walls: dict[str, list[float]] = {name: [] for name in commands}
+    for k in range(repeats):
+        for name, overrides in commands.items():
+            key = "hydra.sweep.dir" if "-m" in overrides else "hydra.run.dir"
+            walls[name].append(_pipeline(overrides + [f"{key}={tmp}/{name}_{k}"]))
+    return {name: statistics.median(w) for name, w in walls.items()}
+
+
 def time_study(repeats: int) -> dict:
-    """The whole study (python -m pipeline) and its basic sweep, sequential and on 2 workers."""
-    out = {}
+    """The whole study (python -m pipeline) and sweeps of 8 and 32 runs, on one worker and on
+    two; ratios are between figures of this invocation."""
+    commands = {f"study_{name}": extra for name, extra in LAUNCHERS.items()
+                if name != "forkpool_1"}
+    for sweep, overrides in SWEEPS.items():
+        for name, extra in LAUNCHERS.items():
+            if sweep != "sweep1_tiny" or name in ("default", "forkpool_2"):
+                commands[f"{sweep}_{name}"] = overrides + extra
+    commands["sweep8_logoff_default"] = SWEEPS["sweep8"] + ["log=off"]
     with tempfile.TemporaryDirectory() as tmp:
-        for name, extra in (("default", []),
-                            ("joblib_2", ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]),
-                            ("forkpool_2", ["hydra/launcher=forkpool", "hydra.launcher.n_jobs=2"])):
-            walls = [_pipeline(extra + [f"hydra.run.dir={tmp}/study_{name}_{k}"])
-                     for k in range(repeats)]
-            out[f"study_{name}_s"] = statistics.median(walls)
-            sweep = ["-m", "stage=simulate", "run.radius_m=30,40,50,60", "run.speed_m_s=0.5,0.7"]
-            variants = [("sweep8", []), ("sweep8_dt1ms", ["sim.dt_s=0.001"])]
-            if name == "default":
-                variants.append(("sweep8_logoff", ["log=off"]))
-            for label, heavier in variants:
-                walls = [_pipeline(sweep + heavier + extra
-                                   + [f"hydra.sweep.dir={tmp}/{label}_{name}_{k}"])
-                         for k in range(repeats)]
-                out[f"{label}_{name}_s"] = statistics.median(walls)
+        out = {f"{name}_s": wall for name, wall in time_commands(commands, repeats, tmp).items()}
     for launcher in ("joblib_2", "forkpool_2"):
-        for label in ("study", "sweep8", "sweep8_dt1ms"):
+        for label in ("study", "sweep8", "sweep32"):
             out[f"{label}_speedup_{launcher}"] = out[f"{label}_default_s"] / out[f"{label}_{launcher}_s"]
+    for label in ("sweep8", "sweep32"):  # the same launcher on one worker and on two
+        out[f"{label}_speedup_forkpool_1_to_2"] = (out[f"{label}_forkpool_1_s"]
+                                                   / out[f"{label}_forkpool_2_s"])
     out["sweep8_logging_share"] = out["sweep8_default_s"] / out["sweep8_logoff_default_s"] - 1
     return out
 
@@ -179,8 +202,10 @@ def time_study(repeats: int) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="whole runs per turn figure")
-    parser.add_argument("--study-repeats", type=int, default=1, help="whole studies per figure")
-    parser.add_argument("--skip-study", action="store_true")
+    parser.add_argument("--study-repeats", type=int, default=3,
+                        help="whole studies and sweeps per figure")
+    parser.add_argument("--skip-study", action="store_true",
+                        help="leave out the study and sweep timings (about 10 min)")
     parser.add_argument("--out", type=Path, default=Path("outputs/bench.json"))
     args = parser.parse_args(argv)
 
@@ -223,12 +248,18 @@ def main(argv: list[str] | None = None) -> dict:
         + f" (32/8 = {sc['points_32_over_8']:.2f} x)")
     if "study" in result:
         s = result["study"]
+        print(f"median of {args.study_repeats} whole commands, taking turns:")
         for label, what in (("study", "whole study"), ("sweep8", "8-run sweep"),
-                            ("sweep8_dt1ms", "8-run sweep at sim.dt_s=0.001 (5x the steps)")):
-            print(f"{what}: default launcher {s[f'{label}_default_s']:.1f} s; 2 workers: joblib "
+                            ("sweep32", "32-run sweep")):
+            print(f"  {what}: default launcher {s[f'{label}_default_s']:.1f} s; 2 workers: joblib "
                   f"{s[f'{label}_joblib_2_s']:.1f} s ({s[f'{label}_speedup_joblib_2']:.2f} x), "
                   f"forkpool {s[f'{label}_forkpool_2_s']:.1f} s ({s[f'{label}_speedup_forkpool_2']:.2f} x)")
-        print(f"logging adds {100 * s['sweep8_logging_share']:.1f} % to the 8-run sweep "
+            if label != "study":
+                print(f"    forkpool on 1 worker {s[f'{label}_forkpool_1_s']:.1f} s -> 2 workers "
+                      f"{s[f'{label}_speedup_forkpool_1_to_2']:.2f} x faster")
+        print(f"  a sweep command besides its runs (one 1 deg turn): default launcher "
+              f"{s['sweep1_tiny_default_s']:.2f} s, forkpool {s['sweep1_tiny_forkpool_2_s']:.2f} s")
+        print(f"  logging adds {100 * s['sweep8_logging_share']:.1f} % to the 8-run sweep "
               f"({s['sweep8_logoff_default_s']:.1f} s with log=off)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -117,6 +117,7 @@ class _WarmPool:
                                        name="frtv-warm-pool")
         self.process.start()
         child.close()
+        self.used = False  # whether a sweep was handed to it
 
 
 def _serve(conn, launcher_end) -> None:
@@ -157,12 +158,16 @@ def start_warm_pool() -> multiprocessing.process.BaseProcess:
 
 
 def stop_warm_pool() -> None:
-    """Close the warm pool (it exits at once, or after its warm-up if still warming up)."""
+    """Close the warm pool: once it has run a sweep it is idle and exits as its pipe closes;
+    one never used (a refused command, a sweep of another launcher) is only importing, and is
+    stopped at once rather than waited for."""
     global _warm_pool
     pool, _warm_pool = _warm_pool, None
     if pool is None:
         return
     pool.conn.close()
+    if not pool.used:
+        pool.process.terminate()
     pool.process.join(timeout=10)
     if pool.process.is_alive():
         pool.process.kill()
@@ -177,6 +182,7 @@ def run_on_warm_pool(state: dict[str, Any], jobs: list[tuple[int, list[str]]],
     if _warm_pool is None or not _warm_pool.process.is_alive():
         return None
     import cloudpickle
+    _warm_pool.used = True
     try:
         _warm_pool.conn.send_bytes(cloudpickle.dumps((state, jobs, workers)))
         status, value = _warm_pool.conn.recv()

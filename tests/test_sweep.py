@@ -113,10 +113,17 @@ def test_forkpool_chosen_in_a_config_file_warms_up_itself_with_the_same_runs(tmp
     assert list(seq["error_mm_5"]) == list(cold["error_mm_5"])
 
 
-def test_the_warm_pool_exits_by_itself_once_the_command_closes_it():
+def test_the_warm_pool_runs_a_sweep_then_exits_by_itself_once_closed():
     process = forkpool.start_warm_pool()
+    assert forkpool.run_on_warm_pool({"config": None}, [], 1) == []
     forkpool.stop_warm_pool()
     assert process.exitcode == 0  # it saw its pipe close, rather than being killed
+
+
+def test_an_unused_warm_pool_is_stopped_without_waiting_for_its_warm_up():
+    process = forkpool.start_warm_pool()
+    forkpool.stop_warm_pool()
+    assert not process.is_alive() and process.exitcode != 0
 
 
 def test_a_dead_warm_pool_hands_the_sweep_back_to_the_launcher():
