@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,10 +39,21 @@ TURN = ["stage=simulate", "steering=basic", "run.radius_m=30", "run.speed_m_s=0.
 
 
 def _pipeline(overrides: list[str]) -> float:
+    return _pipeline_with_cpu(overrides)[0]
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _pipeline_with_cpu(overrides: list[str]) -> tuple[float, float]:
+    """Wall time of one whole command, and the CPU time (user + system) of all its processes."""
+    cpu = _children_cpu_s()
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "pipeline", *overrides], check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, _children_cpu_s() - cpu
 
 
 def time_turn(extra: list[str], repeats: int) -> dict:
@@ -166,15 +178,20 @@ SWEEPS = {
 }
 
 
-def time_commands(commands: dict[str, list[str]], repeats: int, tmp: str) -> dict[str, float]:
-    """Median wall time of each command; the commands take turns, so that a slow spell of
-    the machine falls on all of them rather than on one."""
+def time_commands(commands: dict[str, list[str]], repeats: int,
+                  tmp: str) -> dict[str, tuple[float, float]]:
+    """Median wall time and CPU time of each command; the commands take turns, so that a slow
+    spell of the machine falls on all of them rather than on one."""
     walls: dict[str, list[float]] = {name: [] for name in commands}
+    cpus: dict[str, list[float]] = {name: [] for name in commands}
     for k in range(repeats):
         for name, overrides in commands.items():
             key = "hydra.sweep.dir" if "-m" in overrides else "hydra.run.dir"
-            walls[name].append(_pipeline(overrides + [f"{key}={tmp}/{name}_{k}"]))
-    return {name: statistics.median(w) for name, w in walls.items()}
+            wall, cpu = _pipeline_with_cpu(overrides + [f"{key}={tmp}/{name}_{k}"])
+            walls[name].append(wall)
+            cpus[name].append(cpu)
+    return {name: (statistics.median(walls[name]), statistics.median(cpus[name]))
+            for name in commands}
 
 
 def time_study(repeats: int) -> dict:
@@ -188,13 +205,20 @@ def time_study(repeats: int) -> dict:
                 commands[f"{sweep}_{name}"] = overrides + extra
     commands["sweep8_logoff_default"] = SWEEPS["sweep8"] + ["log=off"]
     with tempfile.TemporaryDirectory() as tmp:
-        out = {f"{name}_s": wall for name, wall in time_commands(commands, repeats, tmp).items()}
+        timed = time_commands(commands, repeats, tmp)
+    out = {f"{name}_s": wall for name, (wall, _) in timed.items()}
+    out.update({f"{name}_cpu_s": cpu for name, (_, cpu) in timed.items()})
     for launcher in ("joblib_2", "forkpool_2"):
         for label in ("study", "sweep8", "sweep32"):
             out[f"{label}_speedup_{launcher}"] = out[f"{label}_default_s"] / out[f"{label}_{launcher}_s"]
     for label in ("sweep8", "sweep32"):  # the same launcher on one worker and on two
         out[f"{label}_speedup_forkpool_1_to_2"] = (out[f"{label}_forkpool_1_s"]
                                                    / out[f"{label}_forkpool_2_s"])
+        # What bounds it: the CPU the second worker adds, and the cores kept busy.
+        out[f"{label}_cpu_forkpool_2_over_1"] = (out[f"{label}_forkpool_2_cpu_s"]
+                                                 / out[f"{label}_forkpool_1_cpu_s"])
+        out[f"{label}_cores_busy_forkpool_2"] = (out[f"{label}_forkpool_2_cpu_s"]
+                                                 / out[f"{label}_forkpool_2_s"])
     out["sweep8_logging_share"] = out["sweep8_default_s"] / out["sweep8_logoff_default_s"] - 1
     return out
 
@@ -256,7 +280,10 @@ def main(argv: list[str] | None = None) -> dict:
                   f"forkpool {s[f'{label}_forkpool_2_s']:.1f} s ({s[f'{label}_speedup_forkpool_2']:.2f} x)")
             if label != "study":
                 print(f"    forkpool on 1 worker {s[f'{label}_forkpool_1_s']:.1f} s -> 2 workers "
-                      f"{s[f'{label}_speedup_forkpool_1_to_2']:.2f} x faster")
+                      f"{s[f'{label}_speedup_forkpool_1_to_2']:.2f} x faster; CPU time "
+                      f"{s[f'{label}_forkpool_1_cpu_s']:.1f} -> {s[f'{label}_forkpool_2_cpu_s']:.1f} s "
+                      f"({s[f'{label}_cpu_forkpool_2_over_1']:.2f} x), "
+                      f"{s[f'{label}_cores_busy_forkpool_2']:.2f} cores busy on average")
         print(f"  a sweep command besides its runs (one 1 deg turn): default launcher "
               f"{s['sweep1_tiny_default_s']:.2f} s, forkpool {s['sweep1_tiny_forkpool_2_s']:.2f} s")
         print(f"  logging adds {100 * s['sweep8_logging_share']:.1f} % to the 8-run sweep "
