@@ -5,6 +5,7 @@ import subprocess
 
 import pandas as pd
 import pytest
+from omegaconf import OmegaConf
 
 from pipeline import forkpool
 from tests.conftest import ROOT, compose_config, pipeline_command
@@ -93,6 +94,10 @@ def test_parallel_launchers_give_the_same_runs_as_the_default(tmp_path, launcher
     for a, b in zip(seq["trajectory_path"], par["trajectory_path"]):
         pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "seq" / a),
                                       pd.read_parquet(tmp_path / "par" / b))
+    for run in seq["run"]:  # and the same job configs saved with them
+        for saved in ("config.yaml", "overrides.yaml"):
+            assert ((tmp_path / "par" / run / ".hydra" / saved).read_text()
+                    == (tmp_path / "seq" / run / ".hydra" / saved).read_text())
 
 
 def test_forkpool_chosen_in_a_config_file_warms_up_itself_with_the_same_runs(tmp_path):
@@ -146,6 +151,54 @@ def test_jobs_are_ordered_by_the_length_of_their_turn():
     assert cost("run.speed_m_s=1.4") == pytest.approx(cost("run.speed_m_s=0.7") / 2)
     assert cost("sim.dt_s=0.001") > cost("run.max_heading_deg=80") > cost()
     assert cost("run.radius_m=${oops}") == 0.0  # not a plain number: no guess, no error
+
+
+def _hydra_sweep(tmp_path, sweep_overrides):
+    """Hydra's own config loader and the master config of a multirun, as Hydra makes them."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.core.utils import JobRuntime
+    from hydra.types import RunMode
+
+    from pipeline import config as app_config
+
+    app_config.register()
+    app_config.register_resolvers()
+    JobRuntime.instance().set("name", "pipeline")
+    loader = ConfigLoaderImpl(config_search_path=create_config_search_path(str(ROOT / "conf")))
+    master = loader.load_configuration("config", run_mode=RunMode.MULTIRUN,
+                                       overrides=sweep_overrides + [f"hydra.sweep.dir={tmp_path}"])
+    return loader, master
+
+
+def test_job_configs_derived_from_the_first_equal_hydras_own(tmp_path):
+    loader, master = _hydra_sweep(tmp_path, ["stage=simulate", "run.radius_m=30,40.5",
+                                             "sim.dt_s=0.004,0.005", "ground.mu_dynamic=0.4"])
+    jobs = [["stage=simulate", f"run.radius_m={r}", f"sim.dt_s={dt}", "ground.mu_dynamic=0.4"]
+            for r in ("30", "40.5") for dt in ("0.004", "0.005")]
+    first = loader.load_sweep_config(master, jobs[0])
+    for job in jobs[1:]:
+        derived = forkpool.derive_sweep_config(first, jobs[0], job)
+        composed = loader.load_sweep_config(master, job)
+        assert derived is not None
+        assert OmegaConf.to_yaml(derived) == OmegaConf.to_yaml(composed)
+        assert OmegaConf.is_struct(derived) and not OmegaConf.is_readonly(derived.hydra)
+    # The last job's own values, in its folder's name too.
+    assert derived.run.radius_m == 40.5 and derived.sim.dt_s == 0.005
+    assert derived.hydra.job.override_dirname == "ground.mu_dynamic-0.4_sim.dt_s-0.005"
+
+
+@pytest.mark.parametrize("job", [["steering=compensated"],     # a config group
+                                 ["+run.extra_m=1"],           # an addition
+                                 ["run.radius_m=wide"],        # a value Hydra refuses
+                                 ["run={radius_m: 40}"]])      # a structure
+def test_jobs_that_differ_otherwise_are_left_to_hydra(tmp_path, job):
+    loader, master = _hydra_sweep(tmp_path, ["stage=simulate"])
+    first = {"steering=compensated": ["steering=basic"], "+run.extra_m=1": ["+run.extra_m=2"],
+             "run.radius_m=wide": ["run.radius_m=30"],
+             "run={radius_m: 40}": ["run.radius_m=30"]}[job[0]]
+    template = loader.load_sweep_config(master, first)
+    assert forkpool.derive_sweep_config(template, first, job) is None
 
 
 def test_index_stage_rebuilds_the_index_and_lists_incomplete_runs(tmp_path):
