@@ -14,25 +14,19 @@ functions they run.
 
 from __future__ import annotations
 
-import copy
 import gc
 import multiprocessing
 import warnings
 from collections.abc import Sequence
 from typing import Any
 
-from hydra._internal.config_loader_impl import get_overrides_dirname
 from hydra.core.hydra_config import HydraConfig
-from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.core.override_parser.types import OverrideType
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, run_job, setup_globals
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import OmegaConf, open_dict
 
 # What the forked workers inherit instead of receiving it pickled with every job.
 INHERITED: dict[str, Any] = {}
-
-_ABSENT = object()
 
 # Settings that set how long a turn takes, for ordering jobs longest first.
 _COST_KEYS = ("run.radius_m", "run.speed_m_s", "run.max_heading_deg", "sim.dt_s")
@@ -55,71 +49,13 @@ def warm_up() -> None:
     forces.update(np.zeros(10), np.zeros(10), np.zeros(4))  # loads the cached compiled kernel
 
 
-def derive_sweep_config(template: DictConfig, template_overrides: Sequence[str],
-                        overrides: Sequence[str]) -> DictConfig | None:
-    """A job's config from another job's of the same sweep, as Hydra would compose it, when
-    the two differ only in the plain values of the same settings; None otherwise.
-
-    Composing a job's config anew takes Hydra about 0.1 s, as long as a short turn's
-    simulation; a sweep's jobs mostly differ in a value or two.
-    """
-    if len(overrides) != len(template_overrides):
-        return None
-    parser = OverridesParser.create()
-    try:
-        changes = []
-        for before, after in zip(template_overrides, overrides):
-            if before == after:
-                continue
-            old, new = parser.parse_override(before), parser.parse_override(after)
-            key = new.key_or_group
-            node = OmegaConf.select(template, key, default=_ABSENT,
-                                    throw_on_resolution_failure=False)
-            if (key != old.key_or_group or new.type != OverrideType.CHANGE
-                    or new.package is not None or new.is_hydra_override()
-                    or isinstance(new.value(), (dict, list)) or node is _ABSENT
-                    or OmegaConf.is_config(node)):
-                return None  # a config group, an addition or deletion, a structure: Hydra's
-            changes.append(new)
-        derived = copy.deepcopy(template)
-        for override in changes:
-            OmegaConf.update(derived, override.key_or_group, override.value(), merge=True)
-    except Exception:  # a value Hydra would refuse: let Hydra compose it and say so
-        return None
-    job = derived.hydra.job.config.override_dirname
-    parsed = parser.parse_overrides(list(overrides))
-    derived.hydra.overrides.task = list(overrides)
-    derived.hydra.job.override_dirname = get_overrides_dirname(
-        overrides=parsed, exclude_keys=list(job.exclude_keys), item_sep=job.item_sep,
-        kv_sep=job.kv_sep)
-    return derived
-
-
-# The pristine config of the first job this worker composed, to derive the next ones from.
-_TEMPLATE: dict[str, Any] = {}
-
-
-def _sweep_config(hydra_context, config: DictConfig, overrides: list[str]) -> DictConfig:
-    """Job config as Hydra's ``load_sweep_config`` gives it, derived when it can be."""
-    derived = None
-    if _TEMPLATE.get("master") is config:
-        derived = derive_sweep_config(_TEMPLATE["config"], _TEMPLATE["overrides"], overrides)
-    if derived is None:
-        sweep_config = hydra_context.config_loader.load_sweep_config(config, overrides)
-        _TEMPLATE.update(master=config, overrides=list(overrides),
-                         config=copy.deepcopy(sweep_config))
-        return sweep_config
-    OmegaConf.copy_cache(from_config=config, to_config=derived)  # as load_sweep_config does
-    return derived
-
-
 def execute(idx: int, overrides: list[str]) -> JobReturn:
     """Run job ``idx`` in a forked worker, as Hydra runs a job, and return its outcome."""
     hydra_context, config, task_function = (INHERITED["hydra_context"], INHERITED["config"],
                                             INHERITED["task_function"])
     setup_globals()
     Singleton.set_state(INHERITED["singletons"])
-    sweep_config = _sweep_config(hydra_context, config, overrides)
+    sweep_config = hydra_context.config_loader.load_sweep_config(config, overrides)
     with open_dict(sweep_config):
         sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
         sweep_config.hydra.job.num = idx

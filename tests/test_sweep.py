@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from pipeline import forkpool
+from pipeline import forkpool, sweep_configs
 from tests.conftest import ROOT, compose_config, pipeline_command
 
 FAST = ["run.max_heading_deg=5", "sim.output_rate_hz=10"]
@@ -178,7 +178,7 @@ def test_job_configs_derived_from_the_first_equal_hydras_own(tmp_path):
             for r in ("30", "40.5") for dt in ("0.004", "0.005")]
     first = loader.load_sweep_config(master, jobs[0])
     for job in jobs[1:]:
-        derived = forkpool.derive_sweep_config(first, jobs[0], job)
+        derived = sweep_configs.derive_sweep_config(first, jobs[0], job)
         composed = loader.load_sweep_config(master, job)
         assert derived is not None
         assert OmegaConf.to_yaml(derived) == OmegaConf.to_yaml(composed)
@@ -186,6 +186,16 @@ def test_job_configs_derived_from_the_first_equal_hydras_own(tmp_path):
     # The last job's own values, in its folder's name too.
     assert derived.run.radius_m == 40.5 and derived.sim.dt_s == 0.005
     assert derived.hydra.job.override_dirname == "ground.mu_dynamic-0.4_sim.dt_s-0.005"
+
+
+def test_the_deriving_loader_gives_every_job_hydras_config_group_changes_included(tmp_path):
+    loader, master = _hydra_sweep(tmp_path, ["stage=simulate"])
+    jobs = [["steering=basic", "run.radius_m=30"], ["steering=basic", "run.radius_m=40"],
+            ["steering=compensated", "run.radius_m=30"], ["steering=compensated", "run.radius_m=40"]]
+    deriving = sweep_configs.DerivingConfigLoader(loader)
+    for job in jobs:
+        assert (OmegaConf.to_yaml(deriving.load_sweep_config(master, job))
+                == OmegaConf.to_yaml(loader.load_sweep_config(master, job)))
 
 
 @pytest.mark.parametrize("job", [["steering=compensated"],     # a config group
@@ -198,7 +208,7 @@ def test_jobs_that_differ_otherwise_are_left_to_hydra(tmp_path, job):
              "run.radius_m=wide": ["run.radius_m=30"],
              "run={radius_m: 40}": ["run.radius_m=30"]}[job[0]]
     template = loader.load_sweep_config(master, first)
-    assert forkpool.derive_sweep_config(template, first, job) is None
+    assert sweep_configs.derive_sweep_config(template, first, job) is None
 
 
 def test_index_stage_rebuilds_the_index_and_lists_incomplete_runs(tmp_path):
