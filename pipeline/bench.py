@@ -11,6 +11,7 @@ two versions can be compared:
   step of the same bodies with no contact forces and no Python work between steps;
 - peak memory of one run;
 - how wall time grows with simulated time (10, 20, 40 deg) and with contact points per row;
+- the same turn simulated alone and two at once: the most 2 workers can gain on this machine;
 - the whole study (``python -m pipeline``) with the default launcher and on 2 workers (joblib
   and the fork-pool launcher), and sweeps of 8 and 32 runs on 1 and 2 workers, and what a
   sweep command costs besides its runs.
@@ -143,6 +144,38 @@ def step_split(n: int = 4000) -> dict:
     return {"parts_us": parts, "bare_dart_step_us": parts_bare}
 
 
+def _simulate_turns(n: int) -> float:
+    """Median loop wall time of ``n`` benchmark turns simulated one after another (no files)."""
+    from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
+    from frtv_dart.simulate import simulate
+    from frtv_dart.steering import BasicSteering
+
+    vehicle, ground, sim, run = VehicleParams(), GroundParams(), SimParams(), RunParams()
+    return statistics.median(simulate(vehicle, ground, sim, run, BasicSteering(vehicle, run)).wall_s
+                             for _ in range(n))
+
+
+def parallel_ceiling(repeats: int, turns: int = 4) -> dict:
+    """The benchmark turn simulated in one process, and in two processes at once.
+
+    Two workers can be at most 2 x (alone / two at once) faster than one, whatever the
+    launcher: this machine's own limit, against which a sweep's speed-up is to be read.
+    """
+    import multiprocessing
+
+    _simulate_turns(1)  # load the kernel before forking
+    context = multiprocessing.get_context("fork")
+    alone, together = [], []
+    for _ in range(repeats):
+        with context.Pool(1) as pool:
+            alone += pool.map(_simulate_turns, [turns])
+        with context.Pool(2) as pool:
+            together += pool.map(_simulate_turns, [turns, turns])
+    result = {"alone_s": statistics.median(alone), "two_at_once_s": statistics.median(together)}
+    result["max_speedup_2_workers"] = 2 * result["alone_s"] / result["two_at_once_s"]
+    return result
+
+
 def scaling(repeats: int) -> dict:
     """Loop wall time against simulated time and against contact points per row."""
     by_angle = {}
@@ -178,10 +211,11 @@ SWEEPS = {
 }
 
 
-def time_commands(commands: dict[str, list[str]], repeats: int,
-                  tmp: str) -> dict[str, tuple[float, float]]:
+def time_commands(commands: dict[str, list[str]], repeats: int, tmp: str,
+                  each_round=None) -> dict[str, tuple[float, float]]:
     """Median wall time and CPU time of each command; the commands take turns, so that a slow
-    spell of the machine falls on all of them rather than on one."""
+    spell of the machine falls on all of them rather than on one. ``each_round`` is called
+    after every round (to sample the machine itself at the same times)."""
     walls: dict[str, list[float]] = {name: [] for name in commands}
     cpus: dict[str, list[float]] = {name: [] for name in commands}
     for k in range(repeats):
@@ -190,6 +224,8 @@ def time_commands(commands: dict[str, list[str]], repeats: int,
             wall, cpu = _pipeline_with_cpu(overrides + [f"{key}={tmp}/{name}_{k}"])
             walls[name].append(wall)
             cpus[name].append(cpu)
+        if each_round is not None:
+            each_round()
     return {name: (statistics.median(walls[name]), statistics.median(cpus[name]))
             for name in commands}
 
@@ -204,9 +240,12 @@ def time_study(repeats: int) -> dict:
             if sweep != "sweep1_tiny" or name in ("default", "forkpool_2"):
                 commands[f"{sweep}_{name}"] = overrides + extra
     commands["sweep8_logoff_default"] = SWEEPS["sweep8"] + ["log=off"]
+    ceilings: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
-        timed = time_commands(commands, repeats, tmp)
+        timed = time_commands(commands, repeats, tmp, each_round=lambda: ceilings.append(
+            parallel_ceiling(1)["max_speedup_2_workers"]))
     out = {f"{name}_s": wall for name, (wall, _) in timed.items()}
+    out["max_speedup_2_workers_between_rounds"] = statistics.median(ceilings)
     out.update({f"{name}_cpu_s": cpu for name, (_, cpu) in timed.items()})
     for launcher in ("joblib_2", "forkpool_2"):
         for label in ("study", "sweep8", "sweep32"):
@@ -246,6 +285,7 @@ def main(argv: list[str] | None = None) -> dict:
     split["parts_us"]["logging"] = 1e6 * on["log_wall_s"] / on["steps"]
     result["step"] = split
     result["scaling"] = scaling(max(3, args.repeats // 2))
+    result["parallel_ceiling"] = parallel_ceiling(args.repeats)
     if not args.skip_study:
         result["study"] = time_study(args.study_repeats)
 
@@ -270,6 +310,9 @@ def main(argv: list[str] | None = None) -> dict:
     print("contact points per row: " + ", ".join(
         f"{k}: {v['loop_wall_s']:.3f} s" for k, v in sc["by_points_along"].items())
         + f" (32/8 = {sc['points_32_over_8']:.2f} x)")
+    pc = result["parallel_ceiling"]
+    print(f"one turn's loop alone {pc['alone_s']:.3f} s, two at once {pc['two_at_once_s']:.3f} s each: "
+          f"2 workers can be at most {pc['max_speedup_2_workers']:.2f} x faster than 1 here")
     if "study" in result:
         s = result["study"]
         print(f"median of {args.study_repeats} whole commands, taking turns:")
@@ -284,6 +327,8 @@ def main(argv: list[str] | None = None) -> dict:
                       f"{s[f'{label}_forkpool_1_cpu_s']:.1f} -> {s[f'{label}_forkpool_2_cpu_s']:.1f} s "
                       f"({s[f'{label}_cpu_forkpool_2_over_1']:.2f} x), "
                       f"{s[f'{label}_cores_busy_forkpool_2']:.2f} cores busy on average")
+        print(f"  the most 2 workers could gain, sampled between the rounds: "
+              f"{s['max_speedup_2_workers_between_rounds']:.2f} x")
         print(f"  a sweep command besides its runs (one 1 deg turn): default launcher "
               f"{s['sweep1_tiny_default_s']:.2f} s, forkpool {s['sweep1_tiny_forkpool_2_s']:.2f} s")
         print(f"  logging adds {100 * s['sweep8_logging_share']:.1f} % to the 8-run sweep "
