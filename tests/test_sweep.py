@@ -198,6 +198,21 @@ def test_the_deriving_loader_gives_every_job_hydras_config_group_changes_include
                 == OmegaConf.to_yaml(loader.load_sweep_config(master, job)))
 
 
+def test_a_primed_loader_sent_to_workers_derives_their_first_jobs_too(tmp_path):
+    """The fork-pool launcher composes a sweep's first job before handing the loader to the
+    warm pool (cloudpickled with the sweep's config): the workers derive from it."""
+    import cloudpickle
+
+    loader, master = _hydra_sweep(tmp_path, ["stage=simulate"])
+    deriving = sweep_configs.DerivingConfigLoader(loader)
+    deriving.load_sweep_config(master, ["run.radius_m=30"])
+    received, received_master = cloudpickle.loads(cloudpickle.dumps((deriving, master)))
+    config = received.load_sweep_config(received_master, ["run.radius_m=45"])
+    assert received._template[1] == ["run.radius_m=30"]  # derived, not composed again
+    assert (OmegaConf.to_yaml(config)
+            == OmegaConf.to_yaml(loader.load_sweep_config(master, ["run.radius_m=45"])))
+
+
 @pytest.mark.parametrize("job", [["steering=compensated"],     # a config group
                                  ["+run.extra_m=1"],           # an addition
                                  ["run.radius_m=wide"],        # a value Hydra refuses

@@ -21,6 +21,8 @@ from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig
 
+from pipeline.sweep_configs import DerivingConfigLoader
+
 log = logging.getLogger(__name__)
 
 
@@ -56,6 +58,11 @@ class ForkPoolLauncher(Launcher):
         state = {"hydra_context": self.hydra_context, "config": self.config,
                  "task_function": self.task_function, "singletons": Singleton.get_state()}
         jobs = [(initial_job_idx + i, list(o)) for i, o in enumerate(job_overrides)]
+        loader = self.hydra_context.config_loader
+        if isinstance(loader, DerivingConfigLoader) and jobs:
+            # Compose the first job here, while the warm pool may still be warming up: the
+            # workers receive it with the loader and derive every job from it.
+            loader.load_sweep_config(self.config, jobs[0][1])
         results = forkpool.run_on_warm_pool(state, jobs, workers)
         if results is None:  # no warm pool started at the entry: warm up here, then fork
             forkpool.warm_up()
