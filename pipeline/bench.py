@@ -13,7 +13,7 @@ two versions can be compared:
 - how wall time grows with simulated time (10, 20, 40 deg) and with contact points per row;
 - the same turn simulated alone and two at once: the most 2 workers can gain on this machine;
 - the whole study (``python -m pipeline``) with the default launcher and on 2 workers (joblib
-  and the fork-pool launcher), and sweeps of 8 and 32 runs on 1 and 2 workers, and what a
+  and the fork-pool launcher), sweeps of 8, 32 and 64 runs on 1 and 2 workers, and what a
   sweep command costs besides its runs.
 
 Every whole-run figure is the median of several whole processes; ratios are taken between
@@ -206,6 +206,9 @@ SWEEPS = {
     # A design-study sweep: eight radii at four speeds.
     "sweep32": ["-m", "stage=simulate", "run.radius_m=range(30,70,5)",
                 "run.speed_m_s=0.5,0.6,0.7,0.8"],
+    # A larger design sweep: eight radii from 30 to 100 m at eight speeds, 0.4 to 1.1 m/s.
+    "sweep64": ["-m", "stage=simulate", "run.radius_m=range(30,110,10)",
+                "run.speed_m_s=range(0.4,1.2,0.1)"],
     # One 1 deg turn: what a sweep command costs besides its runs (start-up, index, exit).
     "sweep1_tiny": ["-m", "stage=simulate", "run.max_heading_deg=1", "run.theta_step_deg=1"],
 }
@@ -237,7 +240,8 @@ def time_study(repeats: int) -> dict:
                 if name != "forkpool_1"}
     for sweep, overrides in SWEEPS.items():
         for name, extra in LAUNCHERS.items():
-            if sweep != "sweep1_tiny" or name in ("default", "forkpool_2"):
+            if (sweep != "sweep1_tiny" or name in ("default", "forkpool_2")) \
+                    and (sweep != "sweep64" or name != "joblib_2"):
                 commands[f"{sweep}_{name}"] = overrides + extra
     commands["sweep8_logoff_default"] = SWEEPS["sweep8"] + ["log=off"]
     ceilings: list[float] = []
@@ -248,9 +252,11 @@ def time_study(repeats: int) -> dict:
     out["max_speedup_2_workers_between_rounds"] = statistics.median(ceilings)
     out.update({f"{name}_cpu_s": cpu for name, (_, cpu) in timed.items()})
     for launcher in ("joblib_2", "forkpool_2"):
-        for label in ("study", "sweep8", "sweep32"):
-            out[f"{label}_speedup_{launcher}"] = out[f"{label}_default_s"] / out[f"{label}_{launcher}_s"]
-    for label in ("sweep8", "sweep32"):  # the same launcher on one worker and on two
+        for label in ("study", "sweep8", "sweep32", "sweep64"):
+            if f"{label}_{launcher}_s" in out:
+                out[f"{label}_speedup_{launcher}"] = (out[f"{label}_default_s"]
+                                                      / out[f"{label}_{launcher}_s"])
+    for label in ("sweep8", "sweep32", "sweep64"):  # the same launcher on one worker and on two
         out[f"{label}_speedup_forkpool_1_to_2"] = (out[f"{label}_forkpool_1_s"]
                                                    / out[f"{label}_forkpool_2_s"])
         # What bounds it: the CPU the second worker adds, and the cores kept busy.
@@ -268,7 +274,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--study-repeats", type=int, default=3,
                         help="whole studies and sweeps per figure")
     parser.add_argument("--skip-study", action="store_true",
-                        help="leave out the study and sweep timings (about 10 min)")
+                        help="leave out the study and sweep timings (about 15 min)")
     parser.add_argument("--out", type=Path, default=Path("outputs/bench.json"))
     args = parser.parse_args(argv)
 
@@ -317,9 +323,10 @@ def main(argv: list[str] | None = None) -> dict:
         s = result["study"]
         print(f"median of {args.study_repeats} whole commands, taking turns:")
         for label, what in (("study", "whole study"), ("sweep8", "8-run sweep"),
-                            ("sweep32", "32-run sweep")):
-            print(f"  {what}: default launcher {s[f'{label}_default_s']:.1f} s; 2 workers: joblib "
-                  f"{s[f'{label}_joblib_2_s']:.1f} s ({s[f'{label}_speedup_joblib_2']:.2f} x), "
+                            ("sweep32", "32-run sweep"), ("sweep64", "64-run sweep")):
+            joblib = (f"joblib {s[f'{label}_joblib_2_s']:.1f} s ({s[f'{label}_speedup_joblib_2']:.2f} x), "
+                      if f"{label}_joblib_2_s" in s else "")
+            print(f"  {what}: default launcher {s[f'{label}_default_s']:.1f} s; 2 workers: {joblib}"
                   f"forkpool {s[f'{label}_forkpool_2_s']:.1f} s ({s[f'{label}_speedup_forkpool_2']:.2f} x)")
             if label != "study":
                 print(f"    forkpool on 1 worker {s[f'{label}_forkpool_1_s']:.1f} s -> 2 workers "

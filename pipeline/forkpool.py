@@ -14,8 +14,11 @@ functions they run.
 
 from __future__ import annotations
 
+import ctypes
 import gc
 import multiprocessing
+import os
+import signal
 import warnings
 from collections.abc import Sequence
 from typing import Any
@@ -27,6 +30,8 @@ from omegaconf import OmegaConf, open_dict
 
 # What the forked workers inherit instead of receiving it pickled with every job.
 INHERITED: dict[str, Any] = {}
+
+_PR_SET_PDEATHSIG = 1  # prctl(2)
 
 # Settings that set how long a turn takes, for ordering jobs longest first.
 _COST_KEYS = ("run.radius_m", "run.speed_m_s", "run.max_heading_deg", "sim.dt_s")
@@ -114,15 +119,29 @@ class _WarmPool:
         context = multiprocessing.get_context("fork")
         self.conn, child = context.Pipe()
         # Not a daemon: a daemon may not fork the workers. It exits when the pipe closes.
-        self.process = context.Process(target=_serve, args=(child, self.conn),
+        self.process = context.Process(target=_serve, args=(child, self.conn, os.getpid()),
                                        name="frtv-warm-pool")
         self.process.start()
         child.close()
         self.used = False  # whether a sweep was handed to it
 
 
-def _serve(conn, launcher_end) -> None:
+def _die_with(parent_pid: int) -> None:
+    """Have the kernel kill this process when the command's process dies (Linux), so that a
+    command killed mid-sweep does not leave its sweep running; its workers, left without
+    jobs, exit once their current run is written."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):  # not Linux: the pool exits at its pipe's end instead
+        return
+    if os.getppid() != parent_pid:  # the command died before the request was in place
+        os._exit(1)
+
+
+def _serve(conn, launcher_end, parent_pid: int) -> None:
     """The warm pool: warm up, then run each sweep handed over until the pipe closes."""
+    _die_with(parent_pid)
     import cloudpickle
     launcher_end.close()  # our inherited copy of it would keep the pipe from ever closing
     try:

@@ -7,6 +7,7 @@ import re
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -99,6 +100,43 @@ def test_a_sweep_killed_with_sigkill_resumes_with_only_complete_files(tmp_path):
         if folder.is_dir() and not folder.name.startswith("."):
             _assert_complete_and_readable(folder)
             assert not list(folder.glob(".*.partial"))
+
+
+def _session_processes(session_id: int) -> list[int]:
+    """Pids of the live (not zombie) processes of a session."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == session_id and fields[0] != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def test_killing_a_fork_pool_command_stops_its_sweep(tmp_path):
+    """SIGKILL to the command's process alone (not its group): the warm pool dies with it and
+    its workers stop after their current run, rather than running the sweep to its end."""
+    command = pipeline_command("-m", "stage=simulate", "run.radius_m=range(30,110,10)",
+                               "hydra/launcher=forkpool", "hydra.launcher.n_jobs=2",
+                               f"hydra.sweep.dir={tmp_path}")
+    proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob("*/summary.json")) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.kill()
+    proc.wait()
+    deadline = time.monotonic() + 30
+    while _session_processes(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _session_processes(proc.pid), "processes of the killed command live on"
+    done = list(tmp_path.glob("*/summary.json"))
+    assert 1 <= len(done) < 8, "the sweep went on without its command"
+    for folder in tmp_path.iterdir():
+        if folder.is_dir() and not folder.name.startswith("."):
+            _assert_complete_and_readable(folder)
 
 
 def test_fit_and_index_skip_a_corrupt_run_folder_naming_the_file(tmp_path):
