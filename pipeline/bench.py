@@ -57,24 +57,34 @@ def _pipeline_with_cpu(overrides: list[str]) -> tuple[float, float]:
     return time.perf_counter() - start, _children_cpu_s() - cpu
 
 
-def time_turn(extra: list[str], repeats: int) -> dict:
-    """Median timings of the benchmark turn over ``repeats`` whole processes."""
-    process, loop, log = [], [], []
+def time_turns(variants: dict[str, list[str]], repeats: int) -> dict[str, dict]:
+    """Median timings of the benchmark turn with each variant's overrides, over ``repeats``
+    whole processes each; the variants take turns (a slow spell then falls on all of them)."""
+    samples: dict[str, dict[str, list]] = {
+        name: {"process": [], "loop": [], "log": [], "summary": []} for name in variants}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeats):
-            out = Path(tmp) / f"run{k}"
-            process.append(_pipeline(TURN + extra + [f"hydra.run.dir={out}"]))
-            summary = json.loads((out / "summary.json").read_text())
-            loop.append(summary["wall_s"])
-            log.append(summary["log_wall_s"])
-    sim_s = summary["sim_time_s"]
-    result = {"sim_time_s": sim_s, "steps": summary["steps"],
-              "process_wall_s": statistics.median(process), "loop_wall_s": statistics.median(loop),
-              "log_wall_s": statistics.median(log)}
-    result["real_time_factor_loop"] = sim_s / result["loop_wall_s"]
-    result["real_time_factor_process"] = sim_s / result["process_wall_s"]
-    result["step_us"] = 1e6 * result["loop_wall_s"] / summary["steps"]
-    return result
+            for name, extra in variants.items():
+                out = Path(tmp) / f"{name}_{k}"
+                got = samples[name]
+                got["process"].append(_pipeline(TURN + extra + [f"hydra.run.dir={out}"]))
+                summary = json.loads((out / "summary.json").read_text())
+                got["loop"].append(summary["wall_s"])
+                got["log"].append(summary["log_wall_s"])
+                got["summary"] = summary
+    results = {}
+    for name, got in samples.items():
+        summary = got["summary"]
+        sim_s = summary["sim_time_s"]
+        result = {"sim_time_s": sim_s, "steps": summary["steps"],
+                  "process_wall_s": statistics.median(got["process"]),
+                  "loop_wall_s": statistics.median(got["loop"]),
+                  "log_wall_s": statistics.median(got["log"])}
+        result["real_time_factor_loop"] = sim_s / result["loop_wall_s"]
+        result["real_time_factor_process"] = sim_s / result["process_wall_s"]
+        result["step_us"] = 1e6 * result["loop_wall_s"] / summary["steps"]
+        results[name] = result
+    return results
 
 
 def peak_memory_mb() -> float:
@@ -178,19 +188,19 @@ def parallel_ceiling(repeats: int, turns: int = 4) -> dict:
 
 def scaling(repeats: int) -> dict:
     """Loop wall time against simulated time and against contact points per row."""
-    by_angle = {}
-    for angle in (10, 20, 40):
-        t = time_turn(["log=off", f"run.max_heading_deg={angle}"], repeats)
-        by_angle[str(angle)] = {"sim_time_s": t["sim_time_s"], "loop_wall_s": t["loop_wall_s"]}
+    turns = time_turns({str(angle): ["log=off", f"run.max_heading_deg={angle}"]
+                        for angle in (10, 20, 40)}, repeats)
+    by_angle = {angle: {"sim_time_s": t["sim_time_s"], "loop_wall_s": t["loop_wall_s"]}
+                for angle, t in turns.items()}
     sims = np.array([v["sim_time_s"] for v in by_angle.values()])
     walls = np.array([v["loop_wall_s"] for v in by_angle.values()])
     slope, intercept = np.polyfit(sims, walls, 1)
     fitted = slope * sims + intercept
     r2 = 1 - np.sum((walls - fitted) ** 2) / np.sum((walls - walls.mean()) ** 2)
-    by_points = {}
-    for points in (8, 16, 32):
-        t = time_turn(["log=off", f"ground.points_along={points}"], repeats)
-        by_points[str(points)] = {"loop_wall_s": t["loop_wall_s"], "step_us": t["step_us"]}
+    turns = time_turns({str(points): ["log=off", f"ground.points_along={points}"]
+                        for points in (8, 16, 32)}, repeats)
+    by_points = {points: {"loop_wall_s": t["loop_wall_s"], "step_us": t["step_us"]}
+                 for points, t in turns.items()}
     return {"by_max_heading_deg": by_angle, "wall_per_sim_s": slope, "linear_r2": r2,
             "by_points_along": by_points,
             "points_32_over_8": by_points["32"]["loop_wall_s"] / by_points["8"]["loop_wall_s"]}
@@ -280,8 +290,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     result = {"machine": {"python": platform.python_version(), "cpus": __import__("os").cpu_count()}}
     result["peak_memory_mb"] = peak_memory_mb()
-    off = time_turn(["log=off"], args.repeats)
-    on = time_turn([], args.repeats)
+    turns = time_turns({"off": ["log=off"], "on": []}, args.repeats)
+    off, on = turns["off"], turns["on"]
     result["turn_r30_40deg"] = {"logging_off": off, "logging_on": on,
                                 "logging_share_of_process": on["process_wall_s"] / off["process_wall_s"] - 1,
                                 "logging_share_of_loop": on["log_wall_s"] / on["loop_wall_s"]}

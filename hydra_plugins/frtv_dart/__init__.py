@@ -1,2 +1,2 @@
-"""frtv-dart's Hydra plugins: a sweeper that trusts the command's preflight checks, and a
-launcher whose workers are forked from the warmed-up launching process."""
+"""frtv-dart's Hydra plugins: a sweeper that trusts the command's preflight checks and derives
+its jobs' configs, and a launcher whose workers are forked warm."""
