@@ -141,7 +141,8 @@ def test_a_dead_warm_pool_hands_the_sweep_back_to_the_launcher():
         forkpool.stop_warm_pool()
 
 
-def test_jobs_are_ordered_by_the_length_of_their_turn():
+def test_a_jobs_expected_cost_grows_with_the_length_of_its_turn():
+    """What the fork-pool launcher orders jobs by, longest first."""
     cfg = compose_config()
 
     def cost(*overrides):
