@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -26,6 +27,12 @@ def compose_config(overrides=()):
 def pipeline_command(*overrides: str) -> list[str]:
     """The CLI as a user types it, run with this interpreter."""
     return [sys.executable, "-m", "pipeline", *overrides]
+
+
+def run_pipeline(*overrides: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """Run the CLI from the repository's root, its output captured as text."""
+    return subprocess.run(pipeline_command(*overrides), capture_output=True, text=True,
+                          cwd=ROOT, timeout=timeout)
 
 
 @pytest.fixture

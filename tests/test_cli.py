@@ -8,7 +8,7 @@ import pandas as pd
 
 from frtv_dart.metrics import SAMPLE_COLUMNS
 from frtv_dart.record import TRAJECTORY_COLUMNS
-from tests.conftest import ROOT, pipeline_command
+from tests.conftest import ROOT, pipeline_command, run_pipeline
 
 
 def test_simulate_stage_writes_its_three_files(tmp_path):
@@ -41,9 +41,8 @@ def test_simulate_stage_writes_its_three_files(tmp_path):
 
 def test_logs_can_be_switched_off_per_format(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.run(pipeline_command("stage=simulate", "run.max_heading_deg=5", "log.mcap=false",
-                                           f"hydra.run.dir={out}"),
-                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    proc = run_pipeline("stage=simulate", "run.max_heading_deg=5", "log.mcap=false",
+                        f"hydra.run.dir={out}", timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert (out / "run.rrd").is_file() and not (out / "run.mcap").exists()
     summary = json.loads((out / "summary.json").read_text())

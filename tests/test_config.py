@@ -1,13 +1,12 @@
 """The real config tree composes with every option; bad settings are refused by name."""
 
-import subprocess
 from pathlib import Path
 
 import pytest
 
 from frtv_dart.params import ConfigError
 from pipeline import config as app_config
-from tests.conftest import CONF_DIR, compose_config, pipeline_command, ROOT
+from tests.conftest import CONF_DIR, compose_config, run_pipeline
 
 GROUPS = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name != "hydra")
 
@@ -60,9 +59,8 @@ def test_bad_values_are_refused_with_the_setting_named(override, key):
 
 def test_cli_refuses_a_bad_radius_in_one_line_and_writes_nothing(tmp_path: Path):
     out = tmp_path / "run"
-    proc = subprocess.run(pipeline_command("stage=simulate", "run.radius_m=-5",
-                                           f"hydra.run.dir={out}"),
-                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    proc = run_pipeline("stage=simulate", "run.radius_m=-5",
+                        f"hydra.run.dir={out}", timeout=120)
     assert proc.returncode == 2
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert lines == ["error: run.radius_m must be in [1, 10000] m, got -5.0"]
@@ -71,8 +69,7 @@ def test_cli_refuses_a_bad_radius_in_one_line_and_writes_nothing(tmp_path: Path)
 
 
 def test_cli_refuses_a_non_numeric_speed_naming_it(tmp_path: Path):
-    proc = subprocess.run(pipeline_command("run.speed_m_s=fast", f"hydra.run.dir={tmp_path / 'r'}"),
-                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    proc = run_pipeline("run.speed_m_s=fast", f"hydra.run.dir={tmp_path / 'r'}", timeout=120)
     assert proc.returncode != 0
     assert "run.speed_m_s" in proc.stderr
     assert not (tmp_path / "r").exists()

@@ -19,7 +19,7 @@ from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
 from frtv_dart.simulate import _Watchdog, simulate
 from frtv_dart.steering import BasicSteering
 from pipeline import runs
-from tests.conftest import ROOT, pipeline_command
+from tests.conftest import ROOT, pipeline_command, run_pipeline
 
 
 def _turn(vehicle=VehicleParams(), ground=GroundParams(), sim=SimParams(), **run):
@@ -140,10 +140,9 @@ def test_killing_a_fork_pool_command_stops_its_sweep(tmp_path):
 
 
 def test_fit_and_index_skip_a_corrupt_run_folder_naming_the_file(tmp_path):
-    sweep = subprocess.run(pipeline_command("-m", "stage=simulate", "log=off",
-                                            "run.radius_m=30,40,50", "run.max_heading_deg=15",
-                                            f"hydra.sweep.dir={tmp_path / 'sweep'}"),
-                           cwd=ROOT, capture_output=True, text=True, timeout=600)
+    sweep = run_pipeline("-m", "stage=simulate", "log=off",
+                         "run.radius_m=30,40,50", "run.max_heading_deg=15",
+                         f"hydra.sweep.dir={tmp_path / 'sweep'}")
     assert sweep.returncode == 0, sweep.stderr
     victim = next((tmp_path / "sweep").glob("basic_right_r50*"))
     (victim / "summary.json").write_text('{"status": "completed", "conf')  # truncated
@@ -151,17 +150,15 @@ def test_fit_and_index_skip_a_corrupt_run_folder_naming_the_file(tmp_path):
         records, problems = runs.load_runs(tmp_path / "sweep")
     assert len(records) == 2 and len(problems) == 1 and "summary.json" in problems[0]
 
-    fit = subprocess.run(pipeline_command("stage=fit", f"fit.source={tmp_path / 'sweep'}",
-                                          f"hydra.run.dir={tmp_path / 'fit'}"),
-                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    fit = run_pipeline("stage=fit", f"fit.source={tmp_path / 'sweep'}",
+                       f"hydra.run.dir={tmp_path / 'fit'}", timeout=300)
     assert fit.returncode == 0, fit.stderr
     assert "left out" in fit.stdout and str(victim / "summary.json") in fit.stdout
     doc = json.loads((tmp_path / "fit" / "coefficients.json").read_text())
     assert sorted(r["radius_m"] for r in doc["sources"]["ab"]["runs"]) == [30.0, 40.0]
 
-    index = subprocess.run(pipeline_command("stage=index", f"index.source={tmp_path / 'sweep'}",
-                                            f"hydra.run.dir={tmp_path / 'idx'}"),
-                           cwd=ROOT, capture_output=True, text=True, timeout=300)
+    index = run_pipeline("stage=index", f"index.source={tmp_path / 'sweep'}",
+                         f"hydra.run.dir={tmp_path / 'idx'}", timeout=300)
     assert index.returncode == 0
     table = pd.read_parquet(tmp_path / "sweep" / "runs.parquet")
     assert sorted(table["status"]) == ["completed", "completed", "incomplete"]
@@ -169,9 +166,8 @@ def test_fit_and_index_skip_a_corrupt_run_folder_naming_the_file(tmp_path):
 
 def test_summary_records_what_reproduces_a_run(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.run(pipeline_command("stage=simulate", "log=off", "run.max_heading_deg=5",
-                                           f"hydra.run.dir={out}"),
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = run_pipeline("stage=simulate", "log=off", "run.max_heading_deg=5",
+                        f"hydra.run.dir={out}", timeout=300)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["versions"]) >= {"frtv-dart", "dartpy", "numpy"}
@@ -198,8 +194,7 @@ def test_summary_records_what_reproduces_a_run(tmp_path):
 def test_user_errors_are_one_line_before_anything_runs(tmp_path, overrides, needle):
     run_dir = [] if any(o.startswith("hydra.run.dir") for o in overrides) else [
         f"hydra.run.dir={tmp_path / 'job'}"]
-    proc = subprocess.run(pipeline_command(*overrides, *run_dir), cwd=ROOT, capture_output=True,
-                          text=True, timeout=120)
+    proc = run_pipeline(*overrides, *run_dir, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [f"error: {proc.stderr.strip()[7:]}"]
     assert needle in proc.stderr and "Traceback" not in proc.stderr
@@ -207,9 +202,8 @@ def test_user_errors_are_one_line_before_anything_runs(tmp_path, overrides, need
 
 
 def test_a_bad_job_in_a_sweep_refuses_the_whole_sweep_before_it_starts(tmp_path):
-    proc = subprocess.run(pipeline_command("-m", "stage=simulate", "run.radius_m=30,-5",
-                                           f"hydra.sweep.dir={tmp_path / 'sweep'}"),
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = run_pipeline("-m", "stage=simulate", "run.radius_m=30,-5",
+                        f"hydra.sweep.dir={tmp_path / 'sweep'}", timeout=120)
     assert proc.returncode == 2 and "run.radius_m must be in [1, 10000] m, got -5" in proc.stderr
     assert not (tmp_path / "sweep").exists()
 
@@ -219,9 +213,8 @@ def test_a_source_without_usable_runs_is_refused_in_one_line(tmp_path, stage):
     empty = tmp_path / "empty_sweep"
     (empty / "basic_right_r30_v0.7").mkdir(parents=True)  # a run folder that never finished
     out = tmp_path / "job"
-    proc = subprocess.run(pipeline_command(f"stage={stage}", f"{stage}.source={empty}",
-                                           f"hydra.run.dir={out}"),
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = run_pipeline(f"stage={stage}", f"{stage}.source={empty}",
+                        f"hydra.run.dir={out}", timeout=120)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
     assert len(errors) == 1 and f"{stage}.source" in errors[0], proc.stderr
@@ -230,9 +223,9 @@ def test_a_source_without_usable_runs_is_refused_in_one_line(tmp_path, stage):
 
 
 def test_a_study_whose_runs_fail_exits_non_zero_naming_them(tmp_path):
-    proc = subprocess.run(pipeline_command("study.radii_m=[30,40]", "log=off",
-                                           "sim.max_tilt_deg=0.001", f"hydra.run.dir={tmp_path}"),
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = run_pipeline("study.radii_m=[30,40]", "log=off",
+                        "sim.max_tilt_deg=0.001", f"hydra.run.dir={tmp_path}",
+                        timeout=300)
     assert proc.returncode != 0
     assert "these runs did not complete" in proc.stderr
     assert "basic_right_r30_v0.7" in proc.stderr and "tipped" in proc.stderr

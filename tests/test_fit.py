@@ -1,7 +1,6 @@
 """The compensation fits (Eqs. 7, 9, 12-14), the coefficients file and the compensated law."""
 
 import json
-import subprocess
 
 import numpy as np
 import pandas as pd
@@ -13,7 +12,7 @@ from frtv_dart.params import ConfigError, RunParams, VehicleParams
 from frtv_dart.steering import BasicSteering, CompensatedSteering
 from pipeline import coefficients_io
 from pipeline.stages import fit as fit_stage
-from tests.conftest import REFERENCE, ROOT, pipeline_command
+from tests.conftest import REFERENCE, run_pipeline
 
 PAPER = REFERENCE / "paper_tables.csv"
 
@@ -126,8 +125,7 @@ def test_compensated_law_tightens_the_commanded_turn_as_theta_grows():
 
 def test_fit_stage_cli_from_the_source_table_writes_coefficients(tmp_path):
     out = tmp_path / "fit"
-    proc = subprocess.run(pipeline_command("stage=fit", f"fit.source={PAPER}", f"hydra.run.dir={out}"),
-                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    proc = run_pipeline("stage=fit", f"fit.source={PAPER}", f"hydra.run.dir={out}", timeout=120)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((out / "coefficients.json").read_text())
     assert set(doc["methods"]) == {"source", "radius"}
@@ -147,8 +145,7 @@ def test_fit_stage_cli_from_the_source_table_writes_coefficients(tmp_path):
 ])
 def test_bad_fit_and_compensated_settings_are_refused_before_anything_runs(tmp_path, overrides, needle):
     out = tmp_path / "job"
-    proc = subprocess.run(pipeline_command(*overrides, f"hydra.run.dir={out}"),
-                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    proc = run_pipeline(*overrides, f"hydra.run.dir={out}", timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith(needle), proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1

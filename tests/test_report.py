@@ -3,14 +3,13 @@
 import json
 import re
 import shutil
-import subprocess
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from pipeline.stages.report import markdown_to_html
-from tests.conftest import ROOT, pipeline_command
+from tests.conftest import ROOT, run_pipeline
 
 # Three angles (5, 10, 15 deg): the radius method's fit has three terms and needs three angles.
 MAX_HEADING_DEG = 15.0
@@ -19,16 +18,11 @@ FIGURES = ("fig06_radius_error", "fig07_error_vs_angle", "fig08_ab", "fig09_alph
            "fig11_turning_radius", "fig12_dx", "fig13_dy", "fig14_relative_radius_error")
 
 
-def cli(*overrides, timeout=600):
-    return subprocess.run(pipeline_command(*overrides), capture_output=True, text=True,
-                          cwd=ROOT, timeout=timeout)
-
-
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     """A whole study at R = 30 and 40 m, reported by the study stage itself."""
     study_dir = tmp_path_factory.mktemp("study") / "study"
-    proc = cli("stage=study", "study.radii_m=[30,40]", *FAST, f"hydra.run.dir={study_dir}")
+    proc = run_pipeline("stage=study", "study.radii_m=[30,40]", *FAST, f"hydra.run.dir={study_dir}")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert f"report: {study_dir / 'report' / 'report.html'}" in proc.stdout
     return study_dir
@@ -115,13 +109,13 @@ def test_runs_that_did_not_complete_are_listed_and_left_out(study, tmp_path):
     copy = tmp_path / "study"
     shutil.copytree(study, copy, ignore=shutil.ignore_patterns("report"))
     extra = copy / "v0.7" / "basic" / "basic_right_r50_v0.7_time_limited"
-    proc = cli("stage=simulate", "run.radius_m=50", "run.time_limit_s=2", *FAST,
+    proc = run_pipeline("stage=simulate", "run.radius_m=50", "run.time_limit_s=2", *FAST,
                f"hydra.run.dir={extra}")
     assert proc.returncode == 0, proc.stderr
     assert json.loads((extra / "summary.json").read_text())["status"] == "time_limit"
 
     out = tmp_path / "report"
-    proc = cli("stage=report", f"report.source={copy}", f"hydra.run.dir={out}")
+    proc = run_pipeline("stage=report", f"report.source={copy}", f"hydra.run.dir={out}")
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "report.json").read_text())
     assert summary["left_out"] == ["v0.7/basic/basic_right_r50_v0.7_time_limited"]
@@ -139,7 +133,7 @@ def test_report_without_runs_is_refused_and_writes_nothing(tmp_path, source):
     args = ["stage=report", f"hydra.run.dir={out}"]
     if source is not None:
         args.append(f"report.source={source}")
-    proc = cli(*args, timeout=120)
+    proc = run_pipeline(*args, timeout=120)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: report.source "), proc.stderr

@@ -8,15 +8,14 @@ import pytest
 from omegaconf import OmegaConf
 
 from pipeline import forkpool, sweep_configs
-from tests.conftest import ROOT, compose_config, pipeline_command
+from tests.conftest import ROOT, compose_config, pipeline_command, run_pipeline
 
 FAST = ["run.max_heading_deg=5", "sim.output_rate_hz=10"]
 
 
 def sweep(sweep_dir, *overrides, check=True):
-    proc = subprocess.run(pipeline_command("-m", "stage=simulate", *FAST, *overrides,
-                                           f"hydra.sweep.dir={sweep_dir}"),
-                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    proc = run_pipeline("-m", "stage=simulate", *FAST, *overrides,
+                        f"hydra.sweep.dir={sweep_dir}")
     if check:
         assert proc.returncode == 0, proc.stdout + proc.stderr
     return proc
@@ -84,8 +83,8 @@ def test_parallel_launchers_give_the_same_runs_as_the_default(tmp_path, launcher
     sweep(tmp_path / "seq", "log=off", "run.radius_m=30,40")
     extra = {"joblib": ["hydra.launcher.n_jobs=2"], "forkpool": ["hydra.launcher.n_jobs=2"],
              "submitit_local": ["hydra.launcher.timeout_min=10"]}[launcher]
-    par_proc = sweep(tmp_path / "par", "log=off", "run.radius_m=30,40", f"hydra/launcher={launcher}",
-                     *extra)
+    par_proc = sweep(tmp_path / "par", "log=off", "run.radius_m=30,40",
+                     f"hydra/launcher={launcher}", *extra)
     assert "warm pool" not in par_proc.stderr  # forkpool: the warm pool ran the sweep
     seq = pd.read_parquet(tmp_path / "seq" / "runs.parquet").sort_values("radius_m")
     par = pd.read_parquet(tmp_path / "par" / "runs.parquet").sort_values("radius_m")
@@ -191,8 +190,8 @@ def test_job_configs_derived_from_the_first_equal_hydras_own(tmp_path):
 
 def test_the_deriving_loader_gives_every_job_hydras_config_group_changes_included(tmp_path):
     loader, master = _hydra_sweep(tmp_path, ["stage=simulate"])
-    jobs = [["steering=basic", "run.radius_m=30"], ["steering=basic", "run.radius_m=40"],
-            ["steering=compensated", "run.radius_m=30"], ["steering=compensated", "run.radius_m=40"]]
+    jobs = [[f"steering={law}", f"run.radius_m={radius}"]
+            for law in ("basic", "compensated") for radius in (30, 40)]
     deriving = sweep_configs.DerivingConfigLoader(loader)
     for job in jobs:
         assert (OmegaConf.to_yaml(deriving.load_sweep_config(master, job))
@@ -234,9 +233,8 @@ def test_index_stage_rebuilds_the_index_and_lists_incomplete_runs(tmp_path):
     (killed / ".hydra").mkdir(parents=True)
     (killed / ".hydra" / "overrides.yaml").write_text("- run.radius_m=50\n")
     (killed / "trajectory.parquet").write_bytes(b"PAR1 truncated")
-    proc = subprocess.run(pipeline_command("stage=index", f"index.source={tmp_path}",
-                                           f"hydra.run.dir={tmp_path / '.index_job'}"),
-                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    proc = run_pipeline("stage=index", f"index.source={tmp_path}",
+                        f"hydra.run.dir={tmp_path / '.index_job'}", timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "3 runs" in proc.stdout
     index = pd.read_parquet(tmp_path / "runs.parquet")
