@@ -8,7 +8,6 @@ into one line that names the setting. Nothing is written before all of this has 
 
 from __future__ import annotations
 
-import copy
 import itertools
 import os
 import re
@@ -17,10 +16,10 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from omegaconf import OmegaConf
 
 from frtv_dart.params import ConfigError
 from pipeline import config
+from pipeline.sweep_configs import derive_sweep_config
 
 _MULTIRUN_FLAGS = ("-m", "--multirun")
 # Commands whose every job has been checked in this process (see pipeline.sweeper).
@@ -76,27 +75,6 @@ def _jobs(task: list[str], multirun: bool) -> list[list[str]]:
         else:
             choices.append([override.input_line])
     return [list(combo) for combo in itertools.product(*choices)] or [[]]
-
-
-def _derive(first, first_job: list[str], job: list[str]):
-    """A sweep job's config from the first job's, when only plain values differ (None when a
-    config group or an addition differs): composing every job again costs ~0.1 s each."""
-    parser = OverridesParser.create()
-    derived = None
-    for before, after in zip(first_job, job):
-        if before == after:
-            continue
-        override = parser.parse_override(after)
-        key = override.key_or_group
-        if after[:1] in "+~" or (Path(config.CONF_DIR) / key.split("@")[0]).is_dir():
-            return None
-        if derived is None:
-            derived = copy.deepcopy(first)
-        try:
-            OmegaConf.update(derived, key, override.value(), merge=True)
-        except Exception as exc:
-            raise ConfigError(_one_line(exc)) from None
-    return derived if derived is not None else first
 
 
 def _writable_dir(path: Path, key: str) -> None:
@@ -163,11 +141,11 @@ def preflight(argv: list[str]) -> None:
         check_job(first)
         for job in jobs[1:]:
             try:
-                cfg = _derive(first, jobs[0], job)
+                # Composing every job again would cost ~0.1 s each: derived from the first
+                # when only plain values differ, as the sweeper's loader will do too.
+                cfg = derive_sweep_config(first, jobs[0], job)
                 if cfg is None:  # a swept config group: compose it as Hydra will
                     cfg = compose(config_name="config", overrides=job)
-            except ConfigError:
-                raise
             except Exception as exc:
                 raise ConfigError(_one_line(exc)) from None
             check_job(cfg)
