@@ -73,6 +73,12 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"warning: {message}\n"
 
 
+def _launcher(argv: list[str]) -> str:
+    """The launcher the command line picks (the last ``hydra/launcher=`` wins), or basic."""
+    picked = [a.split("=", 1)[1] for a in argv if a.startswith("hydra/launcher=")]
+    return picked[-1] if picked else "basic"
+
+
 def _will_log_runs(argv: list[str]) -> bool:
     """Whether this command runs turns in this process and logs them (a cheap guess from
     the command line; a wrong guess costs only time: without a helper, logs are written here)."""
@@ -80,16 +86,13 @@ def _will_log_runs(argv: list[str]) -> bool:
         return False
     if "log=off" in argv or {"log.mcap=false", "log.rerun=false"} <= set(argv):
         return False
-    launcher = [a for a in argv if a.startswith("hydra/launcher=")]
-    return not launcher or launcher[-1] == "hydra/launcher=basic"
+    return _launcher(argv) == "basic"
 
 
 def _will_fork_pool(argv: list[str]) -> bool:
     """Whether this command is a sweep on the fork-pool launcher (a cheap guess from the
     command line; a wrong guess costs only time: without a warm pool the launcher warms up)."""
-    launcher = [a for a in argv if a.startswith("hydra/launcher=")]
-    return bool({"-m", "--multirun"} & set(argv)) and bool(launcher) \
-        and launcher[-1] == "hydra/launcher=forkpool"
+    return bool({"-m", "--multirun"} & set(argv)) and _launcher(argv) == "forkpool"
 
 
 def entry() -> None:
