@@ -100,6 +100,7 @@ def run_jobs(jobs: list[tuple[int, list[str]]], workers: int) -> list[JobReturn]
     """Fork ``workers`` workers from this (warm) process and run ``jobs`` on them, longest
     first so that no long turn is left alone at the end; results come back in job order."""
     config = INHERITED["config"]
+    _prime_sweep_size(config)
     order = sorted(range(len(jobs)), key=lambda k: -expected_cost(config, jobs[k][1]))
     # Keep the garbage collector off everything imported so far: a worker would otherwise
     # walk (and copy, page by page) the whole inherited heap at each full collection.
@@ -110,6 +111,17 @@ def run_jobs(jobs: list[tuple[int, list[str]]], workers: int) -> list[JobReturn]
     for k, ret in zip(order, done):
         results[k] = ret
     return results  # type: ignore[return-value]
+
+
+def _prime_sweep_size(config) -> None:
+    """Count the sweep's jobs once here, for the ``[k/N]`` of every worker's lines."""
+    from pathlib import Path
+
+    from pipeline import progress
+    try:
+        progress.sweep_size(Path(str(config.hydra.sweep.dir)) / "multirun.yaml")
+    except Exception:  # a courtesy only; each worker counts for itself otherwise
+        pass
 
 
 class _WarmPool:

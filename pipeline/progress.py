@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from pathlib import Path
@@ -21,12 +22,22 @@ def job_position() -> tuple[int, int] | None:
     if hc.mode != RunMode.MULTIRUN:
         return None
     k = int(hc.job.num) + 1
-    total = _sweep_size(Path(hc.sweep.dir) / "multirun.yaml")
+    total = sweep_size(Path(hc.sweep.dir) / "multirun.yaml")
     return k, max(total, k)
 
 
-def _sweep_size(multirun_yaml: Path) -> int:
-    """Number of jobs of a basic sweep, from the overrides Hydra saved for it."""
+def sweep_size(multirun_yaml: Path) -> int:
+    """Number of jobs of a basic sweep, from the overrides Hydra saved for it (read once per
+    sweep and process: parsing that file costs more than a short turn's bookkeeping)."""
+    try:
+        stat = multirun_yaml.stat()
+    except OSError:
+        return 0
+    return _sweep_size(str(multirun_yaml), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=8)
+def _sweep_size(multirun_yaml: str, mtime_ns: int, size: int) -> int:
     try:
         overrides = list(OmegaConf.load(multirun_yaml).hydra.overrides.task)
         parsed = OverridesParser.create().parse_overrides(overrides)

@@ -86,6 +86,9 @@ def test_parallel_launchers_give_the_same_runs_as_the_default(tmp_path, launcher
     par_proc = sweep(tmp_path / "par", "log=off", "run.radius_m=30,40",
                      f"hydra/launcher={launcher}", *extra)
     assert "warm pool" not in par_proc.stderr  # forkpool: the warm pool ran the sweep
+    if launcher == "forkpool":  # its workers count the sweep as the default launcher does
+        assert sorted(line.split("]")[0] + "]" for line in job_lines(par_proc)) == [
+            "[1/2]", "[2/2]"]
     seq = pd.read_parquet(tmp_path / "seq" / "runs.parquet").sort_values("radius_m")
     par = pd.read_parquet(tmp_path / "par" / "runs.parquet").sort_values("radius_m")
     assert list(par["status"]) == ["completed", "completed"]
