@@ -99,14 +99,14 @@ def entry() -> None:
     """Console-script entry: check every job first, then hand over to Hydra."""
     import warnings
 
-    from pipeline import forkpool
+    from pipeline import forkpool, server
     from pipeline.sinks import writer
     argv = sys.argv[1:]
     if _will_fork_pool(argv):
         forkpool.start_warm_pool()  # it warms up on the other core while we start up
     from pipeline.preflight import preflight
     warnings.formatwarning = _one_line_warning  # a skipped folder is one line, not a code dump
-    if _will_log_runs(argv):
+    if _will_log_runs(argv) and not server.serving():  # served: the sinks are imported already
         writer.start()  # its imports overlap ours and the simulation
     try:
         try:

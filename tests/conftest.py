@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,9 @@ from pipeline import config as app_config
 ROOT = Path(__file__).resolve().parent.parent
 CONF_DIR = ROOT / "conf"
 REFERENCE = ROOT / "data" / "reference"
+# Commands run by the tests start cold, whatever server a developer has running; the warm
+# server's own tests (test_server.py) start one of their own.
+os.environ.setdefault("FRTV_SERVER", "off")
 
 
 def compose_config(overrides=()):

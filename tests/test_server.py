@@ -1,0 +1,176 @@
+"""The warm server: served commands behave as cold ones, and a server serves only its code."""
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from tests.conftest import ROOT, pipeline_command
+
+TURN = ["stage=simulate", "run.max_heading_deg=5", "sim.output_rate_hz=10"]
+
+
+def _server_command(action, *extra):
+    return [sys.executable, "-m", "pipeline.server", action, *extra]
+
+
+@pytest.fixture
+def served():
+    """The environment of commands that find a warm server (started here, stopped after)."""
+    folder = tempfile.mkdtemp(prefix="frtv-srv-")  # short: a socket path has ~100 bytes
+    env = dict(os.environ, FRTV_SERVER_DIR=folder)
+    env.pop("FRTV_SERVER", None)
+    started = subprocess.run(_server_command("start", "--idle-min", "10"), env=env, cwd=ROOT,
+                             capture_output=True, text=True, timeout=180)
+    assert started.returncode == 0, started.stdout + started.stderr
+    assert "ready" in started.stdout
+    yield env
+    subprocess.run(_server_command("stop"), env=env, cwd=ROOT, capture_output=True, timeout=60)
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def _log(env) -> str:
+    return "".join(p.read_text() for p in Path(env["FRTV_SERVER_DIR"]).glob("*.log"))
+
+
+def _served_pids(env) -> list[int]:
+    return [int(pid) for pid in re.findall(r"command (\d+) in", _log(env))]
+
+
+def _run(env, *overrides, cold=False):
+    env = dict(env, FRTV_SERVER="off") if cold else env
+    return subprocess.run(pipeline_command(*overrides), env=env, cwd=ROOT, capture_output=True,
+                          text=True, timeout=600)
+
+
+def _without_timings(text: str) -> str:
+    return re.sub(r"in [0-9.]+ s wall", "in - s wall", text)
+
+
+def test_a_served_command_prints_writes_and_exits_as_a_cold_one(served, tmp_path):
+    warm = _run(served, *TURN, f"hydra.run.dir={tmp_path / 'warm'}")
+    cold = _run(served, *TURN, f"hydra.run.dir={tmp_path / 'cold'}", cold=True)
+    assert warm.returncode == cold.returncode == 0, warm.stderr + cold.stderr
+    assert len(_served_pids(served)) == 1  # the first went to the server, the second did not
+    assert _without_timings(warm.stdout).replace("warm:", "cold:") == _without_timings(cold.stdout)
+    for table in ("trajectory.parquet", "samples.csv"):
+        read = pd.read_parquet if table.endswith("parquet") else pd.read_csv
+        pd.testing.assert_frame_equal(read(tmp_path / "warm" / table),
+                                      read(tmp_path / "cold" / table), check_exact=True)
+    assert {p.name for p in (tmp_path / "warm").iterdir()} == {
+        p.name for p in (tmp_path / "cold").iterdir()}
+    assert ((tmp_path / "warm" / ".hydra" / "config.yaml").read_text()
+            == (tmp_path / "cold" / ".hydra" / "config.yaml").read_text())
+
+
+def test_a_served_refusal_is_the_same_one_line_and_status(served, tmp_path):
+    bad = ["stage=simulate", "run.radius_m=-3"]
+    warm = _run(served, *bad, f"hydra.run.dir={tmp_path / 'warm'}")
+    cold = _run(served, *bad, f"hydra.run.dir={tmp_path / 'cold'}", cold=True)
+    assert warm.returncode == cold.returncode == 2
+    assert warm.stderr == cold.stderr and "run.radius_m" in warm.stderr
+    assert not (tmp_path / "warm").exists()
+    assert len(_served_pids(served)) == 1
+
+
+def test_a_served_fork_pool_sweep_gives_the_runs_of_a_cold_one(served, tmp_path):
+    sweep = ["-m", *TURN, "log=off", "run.radius_m=30,40,50", "hydra/launcher=forkpool",
+             "hydra.launcher.n_jobs=2"]
+    warm = _run(served, *sweep, f"hydra.sweep.dir={tmp_path / 'warm'}")
+    cold = _run(served, *sweep, f"hydra.sweep.dir={tmp_path / 'cold'}", cold=True)
+    assert warm.returncode == cold.returncode == 0, warm.stderr + cold.stderr
+    index = {k: pd.read_parquet(tmp_path / k / "runs.parquet").sort_values("radius_m")
+             for k in ("warm", "cold")}
+    assert list(index["warm"]["error_mm_5"]) == list(index["cold"]["error_mm_5"])
+    assert sorted(re.findall(r"^\[\d/3\]", warm.stdout, re.M)) == ["[1/3]", "[2/3]", "[3/3]"]
+
+
+def test_an_edited_source_file_sends_commands_cold_and_the_server_away(served, tmp_path):
+    source = ROOT / "pipeline" / "progress.py"
+    before = source.stat()
+    try:
+        os.utime(source, ns=(before.st_atime_ns, before.st_mtime_ns + 1_000_000_000))
+        edited = _run(served, *TURN, "log=off", f"hydra.run.dir={tmp_path / 'run'}")
+        assert edited.returncode == 0, edited.stderr
+        assert _served_pids(served) == []  # it did not find the server of the old code
+        deadline = time.monotonic() + 30
+        while list(Path(served["FRTV_SERVER_DIR"]).glob("*.sock")) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not list(Path(served["FRTV_SERVER_DIR"]).glob("*.sock"))
+        assert "the code changed" in _log(served)
+    finally:
+        os.utime(source, ns=(before.st_atime_ns, before.st_mtime_ns))
+
+
+def _group_processes(group_id: int) -> list[int]:
+    """Pids of the live (not zombie) processes of a process group."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == group_id and fields[0] != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT])
+def test_a_killed_or_interrupted_caller_stops_its_served_sweep(served, tmp_path, signum):
+    """SIGKILL: the command and its workers are killed with the caller. SIGINT (Ctrl-C): the
+    command is interrupted as in a terminal, and the caller ends as it did, by the signal."""
+    caller = subprocess.Popen(
+        pipeline_command("-m", "stage=simulate", "run.radius_m=range(30,110,10)",
+                         "hydra/launcher=forkpool", "hydra.launcher.n_jobs=2",
+                         f"hydra.sweep.dir={tmp_path}"),
+        env=served, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob("*/summary.json")) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    caller.send_signal(signum)
+    assert caller.wait(timeout=60) == -signum
+    (command,) = _served_pids(served)
+    deadline = time.monotonic() + 30
+    while _group_processes(command) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _group_processes(command), "processes of the stopped command live on"
+    assert 1 <= len(list(tmp_path.glob("*/summary.json"))) < 8
+
+
+def test_start_is_idempotent_and_stop_stops_it(served):
+    again = subprocess.run(_server_command("start"), env=served, cwd=ROOT, capture_output=True,
+                           text=True, timeout=60)
+    assert again.returncode == 0 and "already running" in again.stdout
+    status = subprocess.run(_server_command("status"), env=served, cwd=ROOT,
+                            capture_output=True, text=True, timeout=60)
+    assert status.stdout.count("serves this code") == 1
+    (pid,) = (int(p) for p in re.findall(r"^pid (\d+):", status.stdout, re.M))
+    stop = subprocess.run(_server_command("stop"), env=served, cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)
+    assert "stopped 1 warm server" in stop.stdout
+    assert not list(Path(served["FRTV_SERVER_DIR"]).glob("*.sock"))
+    assert not _running(pid)
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` runs (ended, even if not reaped yet, it does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_a_bad_idle_time_is_refused_before_anything_starts(tmp_path):
+    env = dict(os.environ, FRTV_SERVER_DIR=str(tmp_path / "srv"))
+    proc = subprocess.run(_server_command("start", "--idle-min", "0"), env=env, cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "--idle-min must be > 0, got 0" in proc.stderr
+    assert not (tmp_path / "srv").exists()
