@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -47,6 +48,14 @@ def _sweep_size(multirun_yaml: str, mtime_ns: int, size: int) -> int:
                      for o in parsed)
 
 
+def say(line: str) -> None:
+    """Print one line in a single write: lines of parallel workers sharing a terminal or pipe
+    then never mix, even with unbuffered output (``PYTHONUNBUFFERED``), where ``print`` writes
+    the text and its newline separately."""
+    sys.stdout.write(f"{line}\n")
+    sys.stdout.flush()
+
+
 def prefix() -> str:
     """``[k/N] `` in a multirun, empty otherwise."""
     position = job_position()
@@ -66,5 +75,5 @@ class RunProgress:
         now = time.perf_counter()
         if now >= self._next:
             self._next = now + self.every_s
-            print(f"  {self.label}: theta {theta_deg:.1f} of {self.target_deg:g} deg at "
-                  f"t = {sim_time_s:.1f} s", flush=True)
+            say(f"  {self.label}: theta {theta_deg:.1f} of {self.target_deg:g} deg at "
+                f"t = {sim_time_s:.1f} s")

@@ -100,12 +100,12 @@ def main(settings: RunSettings, out_dir: Path, resume: bool = True) -> RunRecord
     expected = runs.config_hash(prepared.config)
     if resume and runs.is_complete(out_dir, expected):
         record = runs.load_run(out_dir, with_trajectory=False)
-        print(f"{head}{out_dir.name}: skipped, complete with the same config "
-              f"({record.status})", flush=True)
+        progress.say(f"{head}{out_dir.name}: skipped, complete with the same config "
+                     f"({record.status})")
         return record
     clear_outputs(out_dir)
     record = run_simulation(settings, progress.RunProgress(out_dir.name, settings.run.max_heading_deg),
                             prepared)
     write_run(record, out_dir, settings.log)
-    print(f"{head}{out_dir.name}: {record.summary_line()}", flush=True)
+    progress.say(f"{head}{out_dir.name}: {record.summary_line()}")
     return record
