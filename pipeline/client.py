@@ -111,7 +111,12 @@ def run_on_server(argv: list[str] | None = None) -> int | None:
         return None
     umask = os.umask(0)
     os.umask(umask)
-    request = json.dumps({"argv": list(sys.argv if argv is None else argv), "cwd": os.getcwd(),
+    try:
+        cwd = os.getcwd()
+    except OSError:  # a folder removed under the caller: let the command say so itself
+        connection.close()
+        return None
+    request = json.dumps({"argv": list(sys.argv if argv is None else argv), "cwd": cwd,
                           "env": dict(os.environ), "path": list(sys.path),
                           "umask": umask}).encode("utf-8", "surrogateescape")
     try:

@@ -34,6 +34,9 @@ from pathlib import Path
 from pipeline import client
 
 _CHECK_CODE_S = 5.0  # how often the server looks for edited source files
+# Whether the interpreter's streams are unbuffered (-u, PYTHONUNBUFFERED), as the callers'
+# are: the fingerprint holds PYTHON* settings.
+_UNBUFFERED = bool(getattr(sys.__stdout__, "write_through", False))
 _serving = False  # set in a command's process forked by the server
 
 
@@ -61,15 +64,18 @@ def _recv_exactly(connection: socket.socket, size: int) -> bytes:
 
 
 def _reopen_standard_streams() -> None:
-    """New sys.stdin/stdout/stderr on descriptors 0-2, buffered as Python buffers them."""
+    """New sys.stdin/stdout/stderr on descriptors 0-2, buffered as Python buffers them (the
+    server runs with the callers' interpreter flags: unbuffered if they are)."""
     encoding = sys.stdout.encoding if sys.stdout else "utf-8"
-    interactive = os.isatty(1)
+    unbuffered = _UNBUFFERED
     sys.stdin = open(0, encoding=encoding, closefd=False)  # noqa: SIM115
-    sys.stdout = io.TextIOWrapper(open(1, "wb", closefd=False), encoding=encoding,  # noqa: SIM115
-                                  line_buffering=interactive, write_through=False)
+    sys.stdout = io.TextIOWrapper(open(1, "wb", buffering=0 if unbuffered else -1,  # noqa: SIM115
+                                       closefd=False),
+                                  encoding=encoding, line_buffering=os.isatty(1),
+                                  write_through=unbuffered)
     sys.stderr = io.TextIOWrapper(open(2, "wb", buffering=0, closefd=False),  # noqa: SIM115
                                   encoding=encoding, errors="backslashreplace",
-                                  line_buffering=True)
+                                  line_buffering=True, write_through=unbuffered)
 
 
 def _exit_status(exc: SystemExit) -> int:
@@ -83,7 +89,17 @@ def _exit_status(exc: SystemExit) -> int:
 
 
 def _run_command(request: dict, fds: list[int]) -> None:
-    """In the command's own process: become the caller's command, run it, exit as it exits."""
+    """In the command's own process: become the caller's command, run it, exit as it exits
+    (never returns: nothing may fall back into the server's loop)."""
+    try:
+        _become_and_run(request, fds)
+    except BaseException:  # noqa: BLE001  (a failure before the command ran: say so, exit)
+        traceback.print_exc()
+    _flush()
+    os._exit(1)
+
+
+def _become_and_run(request: dict, fds: list[int]) -> None:
     global _serving
     _serving = True
     os.setpgid(0, 0)
@@ -246,9 +262,11 @@ def serve(idle_s: float, key: str, ready_fd: int | None = None) -> None:
                     continue
                 pid = os.fork()
                 if pid == 0:
-                    listener.close()
-                    _supervise(connection)
-                    os._exit(0)
+                    try:
+                        listener.close()
+                        _supervise(connection)
+                    finally:  # whatever happens, this process does not go on serving
+                        os._exit(1)
                 connection.close()
                 supervisors.add(pid)
             elif now - last_active > idle_s:
@@ -351,6 +369,8 @@ def _start(idle_s: float) -> int:
         os.chdir("/")
         try:
             serve(idle_s, key, ready_write)
+        except SystemExit:  # stopped
+            pass
         except BaseException:  # noqa: BLE001  (into its log; the starter reports the failure)
             traceback.print_exc()
         finally:

@@ -34,7 +34,28 @@ def served():
     assert "ready" in started.stdout
     yield env
     subprocess.run(_server_command("stop"), env=env, cwd=ROOT, capture_output=True, timeout=60)
+    deadline = time.monotonic() + 20
+    while _processes_of(folder) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = _processes_of(folder)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
     shutil.rmtree(folder, ignore_errors=True)
+    assert not left, "processes forked by the server outlived it and its commands"
+
+
+def _processes_of(folder: str) -> list[int]:
+    """Live processes forked from the server of ``folder`` (they share its start environment:
+    a supervisor, a command or its workers, or a server loop that should not exist)."""
+    marker = f"FRTV_SERVER_DIR={folder}".encode()
+    pids = []
+    for environ in Path("/proc").glob("[0-9]*/environ"):
+        try:
+            if marker in environ.read_bytes().split(b"\0") and _running(int(environ.parent.name)):
+                pids.append(int(environ.parent.name))
+        except OSError:
+            continue
+    return pids
 
 
 def _log(env) -> str:
@@ -174,3 +195,20 @@ def test_a_bad_idle_time_is_refused_before_anything_starts(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "--idle-min must be > 0, got 0" in proc.stderr
     assert not (tmp_path / "srv").exists()
+
+
+def test_a_command_that_cannot_start_fails_alone_and_the_server_goes_on(served, monkeypatch,
+                                                                        capfd, tmp_path):
+    """A command that fails before it runs (here: its folder is gone) exits 1 with the
+    reason; its process never falls back into the server's loop (the fixture checks that no
+    process of the server outlives it), and the server serves the next command."""
+    from pipeline import client
+    monkeypatch.setenv("FRTV_SERVER_DIR", served["FRTV_SERVER_DIR"])
+    monkeypatch.delenv("FRTV_SERVER")
+    monkeypatch.setattr(os, "getcwd", lambda: str(tmp_path / "gone"))
+    assert client.run_on_server(["pipeline", "stage=simulate"]) == 1
+    monkeypatch.undo()
+    assert "FileNotFoundError" in capfd.readouterr().err
+    after = _run(served, *TURN, "log=off", f"hydra.run.dir={tmp_path / 'run'}")
+    assert after.returncode == 0, after.stderr
+    assert len(_served_pids(served)) == 2
