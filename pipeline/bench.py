@@ -14,7 +14,10 @@ two versions can be compared:
 - the same turn simulated alone and two at once: the most 2 workers can gain on this machine;
 - the whole study (``python -m pipeline``) with the default launcher and on 2 workers (joblib
   and the fork-pool launcher), sweeps of 8, 32 and 64 runs on 1 and 2 workers, and what a
-  sweep command costs besides its runs.
+  sweep command costs besides its runs;
+- the turn, the study and the sweeps again with the commands handed to a warm server
+  (``pipeline.server``, started by the benchmark in a folder of its own); every other command
+  runs cold, whatever server the user has running.
 
 Every whole-run figure is the median of several whole processes; ratios are taken between
 figures measured in the same invocation.
@@ -23,7 +26,9 @@ figures measured in the same invocation.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import platform
 import resource
 import statistics
@@ -39,8 +44,26 @@ TURN = ["stage=simulate", "steering=basic", "run.radius_m=30", "run.speed_m_s=0.
         "run.max_heading_deg=40"]
 
 
-def _pipeline(overrides: list[str]) -> float:
-    return _pipeline_with_cpu(overrides)[0]
+COLD = dict(os.environ, FRTV_SERVER="off")  # the environment of the cold commands
+
+
+@contextlib.contextmanager
+def warm_server():
+    """A warm server of the benchmark's own; yields the environment of commands served by it."""
+    with tempfile.TemporaryDirectory(prefix="frtv-bench-srv-") as folder:
+        env = dict(os.environ, FRTV_SERVER_DIR=folder)
+        env.pop("FRTV_SERVER", None)
+        server = [sys.executable, "-m", "pipeline.server"]
+        subprocess.run(server + ["start", "--idle-min", "60"], env=env, check=True,
+                       stdout=subprocess.DEVNULL)
+        try:
+            yield env
+        finally:
+            subprocess.run(server + ["stop"], env=env, check=True, stdout=subprocess.DEVNULL)
+
+
+def _pipeline(overrides: list[str], env: dict | None = None) -> float:
+    return _pipeline_with_cpu(overrides, env)[0]
 
 
 def _children_cpu_s() -> float:
@@ -48,18 +71,23 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def _pipeline_with_cpu(overrides: list[str]) -> tuple[float, float]:
-    """Wall time of one whole command, and the CPU time (user + system) of all its processes."""
+def _pipeline_with_cpu(overrides: list[str], env: dict | None = None) -> tuple[float, float]:
+    """Wall time of one whole command, and the CPU time (user + system) of all its processes
+    (of a served command: only its caller's; the command runs under the server)."""
     cpu = _children_cpu_s()
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "pipeline", *overrides], check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                   env=COLD if env is None else env)
     return time.perf_counter() - start, _children_cpu_s() - cpu
 
 
-def time_turns(variants: dict[str, list[str]], repeats: int) -> dict[str, dict]:
+def time_turns(variants: dict[str, list[str]], repeats: int,
+               envs: dict[str, dict] | None = None) -> dict[str, dict]:
     """Median timings of the benchmark turn with each variant's overrides, over ``repeats``
-    whole processes each; the variants take turns (a slow spell then falls on all of them)."""
+    whole processes each (in ``envs[name]``, else cold); the variants take turns (a slow spell
+    then falls on all of them)."""
+    envs = envs or {}
     samples: dict[str, dict[str, list]] = {
         name: {"process": [], "loop": [], "log": [], "summary": []} for name in variants}
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,7 +95,8 @@ def time_turns(variants: dict[str, list[str]], repeats: int) -> dict[str, dict]:
             for name, extra in variants.items():
                 out = Path(tmp) / f"{name}_{k}"
                 got = samples[name]
-                got["process"].append(_pipeline(TURN + extra + [f"hydra.run.dir={out}"]))
+                got["process"].append(_pipeline(TURN + extra + [f"hydra.run.dir={out}"],
+                                                 envs.get(name)))
                 summary = json.loads((out / "summary.json").read_text())
                 got["loop"].append(summary["wall_s"])
                 got["log"].append(summary["log_wall_s"])
@@ -224,17 +253,20 @@ SWEEPS = {
 }
 
 
-def time_commands(commands: dict[str, list[str]], repeats: int, tmp: str,
-                  each_round=None) -> dict[str, tuple[float, float]]:
-    """Median wall time and CPU time of each command; the commands take turns, so that a slow
-    spell of the machine falls on all of them rather than on one. ``each_round`` is called
-    after every round (to sample the machine itself at the same times)."""
+def time_commands(commands: dict[str, list[str]], repeats: int, tmp: str, each_round=None,
+                  envs: dict[str, dict] | None = None) -> dict[str, tuple[float, float]]:
+    """Median wall time and CPU time of each command (in ``envs[name]``, else cold); the
+    commands take turns, so that a slow spell of the machine falls on all of them rather than
+    on one. ``each_round`` is called after every round (to sample the machine itself at the
+    same times)."""
+    envs = envs or {}
     walls: dict[str, list[float]] = {name: [] for name in commands}
     cpus: dict[str, list[float]] = {name: [] for name in commands}
     for k in range(repeats):
         for name, overrides in commands.items():
             key = "hydra.sweep.dir" if "-m" in overrides else "hydra.run.dir"
-            wall, cpu = _pipeline_with_cpu(overrides + [f"{key}={tmp}/{name}_{k}"])
+            wall, cpu = _pipeline_with_cpu(overrides + [f"{key}={tmp}/{name}_{k}"],
+                                           envs.get(name))
             walls[name].append(wall)
             cpus[name].append(cpu)
         if each_round is not None:
@@ -243,33 +275,42 @@ def time_commands(commands: dict[str, list[str]], repeats: int, tmp: str,
             for name in commands}
 
 
-def time_study(repeats: int) -> dict:
-    """The whole study (python -m pipeline) and sweeps of 8 and 32 runs, on one worker and on
-    two; ratios are between figures of this invocation."""
-    commands = {f"study_{name}": extra for name, extra in LAUNCHERS.items()
-                if name != "forkpool_1"}
-    for sweep, overrides in SWEEPS.items():
-        for name, extra in LAUNCHERS.items():
-            if (sweep != "sweep1_tiny" or name in ("default", "forkpool_2")) \
-                    and (sweep != "sweep64" or name != "joblib_2"):
-                commands[f"{sweep}_{name}"] = overrides + extra
+def time_study(repeats: int, served: dict) -> dict:
+    """The whole study (python -m pipeline) and sweeps of 8, 32 and 64 runs, on one worker and
+    on two, cold and handed to the warm server (commands in the environment ``served``);
+    ratios are between figures of this invocation."""
+    commands: dict[str, list[str]] = {}
+    envs: dict[str, dict] = {}
+    for label, overrides in {"study": [], **SWEEPS}.items():
+        if label == "study":
+            names = ["default", "joblib_2", "forkpool_2", "served_default", "served_forkpool_2"]
+        elif label == "sweep1_tiny":
+            names = ["default", "forkpool_2", "served_forkpool_2"]
+        else:
+            names = ["default", "forkpool_1", "forkpool_2", "served_forkpool_1",
+                     "served_forkpool_2"]
+        for name in names:
+            commands[f"{label}_{name}"] = overrides + LAUNCHERS[name.removeprefix("served_")]
+            if name.startswith("served_"):
+                envs[f"{label}_{name}"] = served
     commands["sweep8_logoff_default"] = SWEEPS["sweep8"] + ["log=off"]
     ceilings: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
-        timed = time_commands(commands, repeats, tmp, each_round=lambda: ceilings.append(
+        timed = time_commands(commands, repeats, tmp, envs=envs, each_round=lambda: ceilings.append(
             parallel_ceiling(1)["max_speedup_2_workers"]))
     out = {f"{name}_s": wall for name, (wall, _) in timed.items()}
     out["max_speedup_2_workers_between_rounds"] = statistics.median(ceilings)
-    out.update({f"{name}_cpu_s": cpu for name, (_, cpu) in timed.items()})
-    for launcher in ("joblib_2", "forkpool_2"):
+    out.update({f"{name}_cpu_s": cpu for name, (_, cpu) in timed.items() if name not in envs})
+    for launcher in ("joblib_2", "forkpool_2", "served_default", "served_forkpool_2"):
         for label in ("study", "sweep8", "sweep32", "sweep64"):
             if f"{label}_{launcher}_s" in out:
                 out[f"{label}_speedup_{launcher}"] = (out[f"{label}_default_s"]
                                                       / out[f"{label}_{launcher}_s"])
     for label in ("sweep8", "sweep32", "sweep64"):  # the same launcher on one worker and on two
-        out[f"{label}_speedup_forkpool_1_to_2"] = (out[f"{label}_forkpool_1_s"]
-                                                   / out[f"{label}_forkpool_2_s"])
-        # What bounds it: the CPU the second worker adds, and the cores kept busy.
+        for prefix in ("", "served_"):
+            out[f"{label}_speedup_{prefix}forkpool_1_to_2"] = (
+                out[f"{label}_{prefix}forkpool_1_s"] / out[f"{label}_{prefix}forkpool_2_s"])
+        # What bounds it cold: the CPU the second worker adds, and the cores kept busy.
         out[f"{label}_cpu_forkpool_2_over_1"] = (out[f"{label}_forkpool_2_cpu_s"]
                                                  / out[f"{label}_forkpool_1_cpu_s"])
         out[f"{label}_cores_busy_forkpool_2"] = (out[f"{label}_forkpool_2_cpu_s"]
@@ -284,15 +325,19 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--study-repeats", type=int, default=3,
                         help="whole studies and sweeps per figure")
     parser.add_argument("--skip-study", action="store_true",
-                        help="leave out the study and sweep timings (about 15 min)")
+                        help="leave out the study and sweep timings (about 17 min)")
     parser.add_argument("--out", type=Path, default=Path("outputs/bench.json"))
     args = parser.parse_args(argv)
 
-    result = {"machine": {"python": platform.python_version(), "cpus": __import__("os").cpu_count()}}
+    result = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count()}}
     result["peak_memory_mb"] = peak_memory_mb()
-    turns = time_turns({"off": ["log=off"], "on": []}, args.repeats)
-    off, on = turns["off"], turns["on"]
-    result["turn_r30_40deg"] = {"logging_off": off, "logging_on": on,
+    with warm_server() as served:
+        turns = time_turns({"off": ["log=off"], "on": [], "on_served": []}, args.repeats,
+                           envs={"on_served": served})
+        if not args.skip_study:
+            result["study"] = time_study(args.study_repeats, served)
+    off, on, on_served = turns["off"], turns["on"], turns["on_served"]
+    result["turn_r30_40deg"] = {"logging_off": off, "logging_on": on, "logging_on_served": on_served,
                                 "logging_share_of_process": on["process_wall_s"] / off["process_wall_s"] - 1,
                                 "logging_share_of_loop": on["log_wall_s"] / on["loop_wall_s"]}
     split = step_split()
@@ -302,13 +347,13 @@ def main(argv: list[str] | None = None) -> dict:
     result["step"] = split
     result["scaling"] = scaling(max(3, args.repeats // 2))
     result["parallel_ceiling"] = parallel_ceiling(args.repeats)
-    if not args.skip_study:
-        result["study"] = time_study(args.study_repeats)
 
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")  # before printing: kept whatever
     t = result["turn_r30_40deg"]
     print(f"40 deg turn at R = 30 m ({off['sim_time_s']:.1f} s simulated, {off['steps']} steps), "
           f"median of {args.repeats} whole runs:")
-    for label, r in (("logging off", off), ("logging on ", on)):
+    for label, r in (("logging off", off), ("logging on ", on), ("logging on, warm server", on_served)):
         print(f"  {label}: loop {r['loop_wall_s']:.3f} s -> {r['real_time_factor_loop']:.0f}x real "
               f"time; process {r['process_wall_s']:.2f} s -> {r['real_time_factor_process']:.1f}x")
     print(f"  logging adds {100 * t['logging_share_of_process']:.1f} % to the process wall time "
@@ -338,6 +383,14 @@ def main(argv: list[str] | None = None) -> dict:
                       if f"{label}_joblib_2_s" in s else "")
             print(f"  {what}: default launcher {s[f'{label}_default_s']:.1f} s; 2 workers: {joblib}"
                   f"forkpool {s[f'{label}_forkpool_2_s']:.1f} s ({s[f'{label}_speedup_forkpool_2']:.2f} x)")
+            served = (f"default launcher {s[f'{label}_served_default_s']:.1f} s, "
+                      if label == "study" else
+                      f"forkpool on 1 worker {s[f'{label}_served_forkpool_1_s']:.1f} s, ")
+            print(f"    warm server: {served}forkpool on 2 workers "
+                  f"{s[f'{label}_served_forkpool_2_s']:.1f} s "
+                  f"({s[f'{label}_speedup_served_forkpool_2']:.2f} x the cold default)"
+                  + ("" if label == "study" else
+                     f"; 1 -> 2 workers {s[f'{label}_speedup_served_forkpool_1_to_2']:.2f} x faster"))
             if label != "study":
                 print(f"    forkpool on 1 worker {s[f'{label}_forkpool_1_s']:.1f} s -> 2 workers "
                       f"{s[f'{label}_speedup_forkpool_1_to_2']:.2f} x faster; CPU time "
@@ -347,11 +400,10 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"  the most 2 workers could gain, sampled between the rounds: "
               f"{s['max_speedup_2_workers_between_rounds']:.2f} x")
         print(f"  a sweep command besides its runs (one 1 deg turn): default launcher "
-              f"{s['sweep1_tiny_default_s']:.2f} s, forkpool {s['sweep1_tiny_forkpool_2_s']:.2f} s")
+              f"{s['sweep1_tiny_default_s']:.2f} s, forkpool {s['sweep1_tiny_forkpool_2_s']:.2f} s, "
+              f"forkpool on the warm server {s['sweep1_tiny_served_forkpool_2_s']:.2f} s")
         print(f"  logging adds {100 * s['sweep8_logging_share']:.1f} % to the 8-run sweep "
               f"({s['sweep8_logoff_default_s']:.1f} s with log=off)")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"written to {args.out}")
     return result
 
