@@ -50,8 +50,11 @@ def fingerprint() -> str:
     at import, and every source file of the project (path, size, modification time), and the
     installed packages (their folder changes when one is installed or removed)."""
     digest = hashlib.sha256()
-    parts = [sys.executable, sys.version, repr(sys.flags), repr(sys.warnoptions),
-             repr(sorted(sys._xoptions.items())), str(ROOT), sysconfig.get_path("purelib")]
+    # The interpreter's real file and the environment's prefix: venv/bin/python and python3
+    # are one interpreter.
+    parts = [os.path.realpath(sys.executable), sys.prefix, sys.version, repr(sys.flags),
+             repr(sys.warnoptions), repr(sorted(sys._xoptions.items())), str(ROOT),
+             sysconfig.get_path("purelib")]
     parts += [f"{k}={v}" for k, v in sorted(os.environ.items()) if k.startswith(_ENV_PREFIXES)]
     try:
         parts.append(str(os.stat(sysconfig.get_path("purelib")).st_mtime_ns))
@@ -117,6 +120,7 @@ def run_on_server(argv: list[str] | None = None) -> int | None:
         connection.close()
         return None
     request = json.dumps({"argv": list(sys.argv if argv is None else argv), "cwd": cwd,
+                          "executable": sys.executable,
                           "env": dict(os.environ), "path": list(sys.path),
                           "umask": umask}).encode("utf-8", "surrogateescape")
     try:
@@ -150,3 +154,13 @@ def _wait_for(connection: socket.socket, replies) -> int:
         return 128 + signum
     print("error: the warm server stopped while running this command", file=sys.stderr)
     return 1
+
+
+def main() -> None:
+    """``python -m pipeline`` and the ``frtv-pipeline`` script: on the warm server for this
+    code if one is running, else here."""
+    status = run_on_server()
+    if status is not None:
+        sys.exit(status)
+    from pipeline.app import entry
+    entry()

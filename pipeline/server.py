@@ -113,6 +113,7 @@ def _become_and_run(request: dict, fds: list[int]) -> None:
     os.umask(request["umask"])
     sys.argv = request["argv"]
     sys.path[:] = request["path"]
+    sys.executable = request["executable"]
     signal.signal(signal.SIGINT, signal.default_int_handler)
     for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGCHLD):
         signal.signal(signum, signal.SIG_DFL)

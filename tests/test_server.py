@@ -212,3 +212,13 @@ def test_a_command_that_cannot_start_fails_alone_and_the_server_goes_on(served, 
     after = _run(served, *TURN, "log=off", f"hydra.run.dir={tmp_path / 'run'}")
     assert after.returncode == 0, after.stderr
     assert len(_served_pids(served)) == 2
+
+
+def test_the_installed_script_finds_the_server_too(served, tmp_path):
+    script = Path(sys.executable).parent / "frtv-pipeline"
+    if not script.exists():
+        pytest.skip("the project is not installed in this interpreter's environment")
+    proc = subprocess.run([str(script), *TURN, "log=off", f"hydra.run.dir={tmp_path / 'run'}"],
+                          env=served, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert len(_served_pids(served)) == 1
