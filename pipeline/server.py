@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import fcntl
 import io
 import json
 import os
@@ -332,12 +333,17 @@ def _is_server(pid: int) -> bool:
 
 
 def _clean_up_after_dead_servers() -> None:
-    """Remove the socket and pid file of servers that were killed without cleaning up."""
+    """Remove the socket and pid file of servers that were killed without cleaning up, and
+    the logs of servers no longer running."""
     folder = client.server_dir()
     for info in _servers():
         if not info["alive"]:
             for suffix in (".sock", ".pid"):
                 (folder / f"{info['key']}{suffix}").unlink(missing_ok=True)
+    keep = {info["key"] for info in _servers()} | {client.fingerprint()}
+    for leftover in [*folder.glob("*.log"), *folder.glob("*.lock")]:
+        if leftover.stem not in keep:
+            leftover.unlink(missing_ok=True)
 
 
 def _start(idle_s: float) -> int:
@@ -348,16 +354,23 @@ def _start(idle_s: float) -> int:
               f" set {client.ENV_DIR} to another folder", file=sys.stderr)
         return 2
     key = client.fingerprint()
-    path = client.socket_path(key)
-    _clean_up_after_dead_servers()
-    if any(s["current"] and s["alive"] for s in _servers()):
-        print(f"a warm server for this code is already running ({path})")
-        return 0
-    log_path = folder / f"{key}.log"
+    with open(folder / f"{key}.lock", "w") as lock:  # two starts at once: one server
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        _clean_up_after_dead_servers()
+        if any(s["current"] and s["alive"] for s in _servers()):
+            print(f"a warm server for this code is already running ({client.socket_path(key)})")
+            return 0
+        return _spawn(idle_s, key, lock.fileno())
+
+
+def _spawn(idle_s: float, key: str, lock_fd: int) -> int:
+    """Start the server in the background (a session of its own); return once it is ready."""
+    log_path = client.server_dir() / f"{key}.log"
     ready_read, ready_write = os.pipe()  # "ok" once it accepts commands; closed if it fails
     pid = os.fork()
     if pid == 0:  # detach: a session of its own, no terminal, output to its log
         os.close(ready_read)
+        os.close(lock_fd)  # the lock is the starter's; the server must not hold it
         os.setsid()
         if os.fork() != 0:
             os._exit(0)

@@ -189,6 +189,27 @@ def _running(pid: int) -> bool:
         return False
 
 
+def test_two_starts_at_once_give_one_server():
+    folder = tempfile.mkdtemp(prefix="frtv-srv-")
+    env = dict(os.environ, FRTV_SERVER_DIR=folder)
+    try:
+        starters = [subprocess.Popen(_server_command("start"), env=env, cwd=ROOT,
+                                     stdout=subprocess.PIPE, text=True) for _ in range(2)]
+        outputs = sorted(p.communicate(timeout=180)[0] for p in starters)
+        assert "already running" in outputs[0] and "ready" in outputs[1]
+        status = subprocess.run(_server_command("status"), env=env, cwd=ROOT,
+                                capture_output=True, text=True, timeout=60)
+        assert status.stdout.count("serves this code") == 1
+    finally:
+        subprocess.run(_server_command("stop"), env=env, cwd=ROOT, capture_output=True,
+                       timeout=60)
+        deadline = time.monotonic() + 20
+        while _processes_of(folder) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        shutil.rmtree(folder, ignore_errors=True)
+    assert not _processes_of(folder)
+
+
 def test_a_bad_idle_time_is_refused_before_anything_starts(tmp_path):
     env = dict(os.environ, FRTV_SERVER_DIR=str(tmp_path / "srv"))
     proc = subprocess.run(_server_command("start", "--idle-min", "0"), env=env, cwd=ROOT,
