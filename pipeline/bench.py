@@ -345,7 +345,7 @@ def main(argv: list[str] | None = None) -> dict:
     split["whole_over_bare"] = off["step_us"] / split["bare_dart_step_us"]
     split["parts_us"]["logging"] = 1e6 * on["log_wall_s"] / on["steps"]
     result["step"] = split
-    result["scaling"] = scaling(max(3, args.repeats // 2))
+    result["scaling"] = scaling(args.repeats)
     result["parallel_ceiling"] = parallel_ceiling(args.repeats)
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
