@@ -123,27 +123,30 @@ def run_on_server(argv: list[str] | None = None) -> int | None:
                           "executable": sys.executable,
                           "env": dict(os.environ), "path": list(sys.path),
                           "umask": umask}).encode("utf-8", "surrogateescape")
-    try:
-        socket.send_fds(connection, [struct.pack("!I", len(request))], _standard_fds())
-        connection.sendall(request)
-        replies = connection.makefile("rb")
-        if not replies.readline().startswith(b"started "):
-            return None  # nothing ran: the caller runs the command itself
-    except OSError:
-        connection.close()
-        return None
-    return _wait_for(connection, replies)
-
-
-def _wait_for(connection: socket.socket, replies) -> int:
-    """Pass signals on until the command ends; return its status (or die of its signal)."""
-    def forward(signum, _frame):
+    def forward(signum, _frame):  # from now on, as soon as the command runs, it gets them
         try:
             connection.sendall(f"signal {signum}\n".encode())
         except OSError:
             pass
-    for signum in SIGNALS_TO_GROUP + SIGNALS_TO_COMMAND:
-        signal.signal(signum, forward)
+    previous = {signum: signal.signal(signum, forward)
+                for signum in SIGNALS_TO_GROUP + SIGNALS_TO_COMMAND}
+    try:
+        socket.send_fds(connection, [struct.pack("!I", len(request))], _standard_fds())
+        connection.sendall(request)
+        replies = connection.makefile("rb")
+        started = replies.readline().startswith(b"started ")
+    except OSError:
+        started = False
+    if not started:  # nothing ran: the caller runs the command itself
+        connection.close()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        return None
+    return _wait_for(replies)
+
+
+def _wait_for(replies) -> int:
+    """Wait for the command's end; return its status (or die of its signal)."""
     line = replies.readline().decode().split()
     if len(line) == 2 and line[0] == "exit":
         return int(line[1])
