@@ -139,6 +139,25 @@ def test_killing_a_fork_pool_command_stops_its_sweep(tmp_path):
             _assert_complete_and_readable(folder)
 
 
+def test_killing_a_command_alone_ends_its_log_writer(tmp_path):
+    """SIGKILL to a logging command's process alone: its log writer (forked at the entry)
+    sees the pipe end and exits, rather than waiting for runs that will never come."""
+    proc = subprocess.Popen(
+        pipeline_command("-m", "stage=simulate", "run.radius_m=range(30,110,10)",
+                         f"hydra.sweep.dir={tmp_path}"),
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(_session_processes(proc.pid)) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert len(_session_processes(proc.pid)) >= 2, "no log writer started"
+    proc.kill()
+    proc.wait()
+    deadline = time.monotonic() + 30
+    while _session_processes(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _session_processes(proc.pid), "the log writer outlived its command"
+
+
 def test_fit_and_index_skip_a_corrupt_run_folder_naming_the_file(tmp_path):
     sweep = run_pipeline("-m", "stage=simulate", "log=off",
                          "run.radius_m=30,40,50", "run.max_heading_deg=15",

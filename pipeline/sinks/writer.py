@@ -8,11 +8,17 @@ the next job while the helper writes the logs and, last, summary.json. ``drain``
 every run handed over is whole (the entry point calls it before exiting, the sweep index before
 indexing). Without a helper, or if it dies, the same is done here. Files are written under
 temporary names and renamed when whole, whichever process writes them.
+
+The helper is forked when this process has not loaded DART yet (the entry point starts it
+before any simulation): it then inherits pandas and the rest already imported and is ready in
+a fraction of the time a fresh interpreter takes, which mattered: a spawned helper was still
+importing when a single turn had finished, and made logging cost 12-13 % of its wall time.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import sys
 import time
 from pathlib import Path
 
@@ -71,9 +77,12 @@ def finish_here(record: RunRecord, out_dir: Path, log, files: dict[str, str]) ->
     write_json(out_dir / runs.SUMMARY_FILE, runs.summary_of(record, files, time.perf_counter() - start))
 
 
-def _serve(conn) -> None:
+def _serve(conn, parent_end=None) -> None:
     """The helper process: import the sinks and warm them up, then finish runs until told to
-    stop, acknowledging each."""
+    stop, acknowledging each. ``parent_end``: this process's inherited copy of the other end
+    of the pipe, closed so that the pipe ends when the command does."""
+    if parent_end is not None:
+        parent_end.close()
     try:
         _warm_up()
     except Exception:  # a warm-up is an optimisation; real writes report their own errors
@@ -94,10 +103,12 @@ def _serve(conn) -> None:
 
 class _Helper:
     def __init__(self) -> None:
-        context = multiprocessing.get_context("spawn")  # no fork of a process holding DART
+        # Forked while DART is not loaded (no fork of a process holding it), else spawned.
+        forked = "dartpy" not in sys.modules
+        context = multiprocessing.get_context("fork" if forked else "spawn")
         self._conn, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child,), daemon=True,
-                                        name="frtv-log-writer")
+        self._process = context.Process(target=_serve, daemon=True, name="frtv-log-writer",
+                                        args=(child, self._conn) if forked else (child,))
         self._process.start()
         child.close()
         self.pending: list[tuple] = []
