@@ -197,9 +197,9 @@ def stop_warm_pool() -> None:
     pool, _warm_pool = _warm_pool, None
     if pool is None:
         return
-    if not pool.used:  # before closing the pipe: one already warm would take that as its cue
-        pool.process.terminate()
     pool.conn.close()
+    if not pool.used:
+        pool.process.terminate()
     pool.process.join(timeout=10)
     if pool.process.is_alive():
         pool.process.kill()
