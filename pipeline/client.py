@@ -137,12 +137,12 @@ def run_on_server(argv: list[str] | None = None) -> int | None:
         started = replies.readline().startswith(b"started ")
     except OSError:
         started = False
-    if not started:  # nothing ran: the caller runs the command itself
+    try:
+        return _wait_for(replies) if started else None  # None: nothing ran, the caller runs it
+    finally:
         connection.close()
-        for signum, handler in previous.items():
+        for signum, handler in previous.items():  # this process's own handlers again
             signal.signal(signum, handler)
-        return None
-    return _wait_for(replies)
 
 
 def _wait_for(replies) -> int:

@@ -227,8 +227,12 @@ def test_a_command_that_cannot_start_fails_alone_and_the_server_goes_on(served, 
     monkeypatch.setenv("FRTV_SERVER_DIR", served["FRTV_SERVER_DIR"])
     monkeypatch.delenv("FRTV_SERVER")
     monkeypatch.setattr(os, "getcwd", lambda: str(tmp_path / "gone"))
+    handlers = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
     assert client.run_on_server(["pipeline", "stage=simulate"]) == 1
     monkeypatch.undo()
+    # The caller's own signal handlers are back (a process forked later must not inherit
+    # handlers that forward to a closed connection: it could no longer be terminated).
+    assert {signum: signal.getsignal(signum) for signum in handlers} == handlers
     assert "FileNotFoundError" in capfd.readouterr().err
     after = _run(served, *TURN, "log=off", f"hydra.run.dir={tmp_path / 'run'}")
     assert after.returncode == 0, after.stderr
