@@ -89,10 +89,14 @@ def _will_log_runs(argv: list[str]) -> bool:
     return _launcher(argv) == "basic"
 
 
+def _multirun(argv: list[str]) -> bool:
+    return bool({"-m", "--multirun"} & set(argv))
+
+
 def _will_fork_pool(argv: list[str]) -> bool:
     """Whether this command is a sweep on the fork-pool launcher (a cheap guess from the
     command line; a wrong guess costs only time: without a warm pool the launcher warms up)."""
-    return bool({"-m", "--multirun"} & set(argv)) and _launcher(argv) == "forkpool"
+    return _multirun(argv) and _launcher(argv) == "forkpool"
 
 
 def entry() -> None:
@@ -106,7 +110,9 @@ def entry() -> None:
         forkpool.start_warm_pool()  # it warms up on the other core while we start up
     from pipeline.preflight import preflight
     warnings.formatwarning = _one_line_warning  # a skipped folder is one line, not a code dump
-    if _will_log_runs(argv) and not server.serving():  # served: the sinks are imported already
+    # A served turn writes its logs itself: it has the sinks imported and nothing to overlap
+    # the writing with (a helper measured 10 % slower there, and 7 % faster on a sweep).
+    if _will_log_runs(argv) and (_multirun(argv) or not server.serving()):
         writer.start()  # its imports overlap ours and the simulation
     try:
         try:

@@ -49,7 +49,9 @@ def serving() -> bool:
 def warm_up() -> None:
     """Import what any command needs, and load the compiled force element."""
     from pipeline import app, forkpool, preflight  # noqa: F401  (Hydra and the config)
-    forkpool.warm_up()  # DART, the kernel, the sinks, the simulate stage
+    # DART, the kernel, the sinks' modules, the simulate stage. Not a recording: Rerun's SDK
+    # must not have one open in a process that forks.
+    forkpool.warm_up()
     from pipeline.stages import fit, index, report, study  # noqa: F401  (pandas, matplotlib)
 
 

@@ -9,10 +9,10 @@ every run handed over is whole (the entry point calls it before exiting, the swe
 indexing). Without a helper, or if it dies, the same is done here. Files are written under
 temporary names and renamed when whole, whichever process writes them.
 
-The helper is forked when this process has not loaded DART yet (the entry point starts it
-before any simulation): it then inherits pandas and the rest already imported and is ready in
-a fraction of the time a fresh interpreter takes, which mattered: a spawned helper was still
-importing when a single turn had finished, and made logging cost 12-13 % of its wall time.
+The helper is forked when no simulation has run in this process yet (the entry point starts it
+before any): it then inherits pandas and the rest already imported and is ready in a fraction
+of the time a fresh interpreter takes, which mattered: a spawned helper was still importing
+when a single turn had finished, and made logging cost 12-13 % of its wall time.
 """
 
 from __future__ import annotations
@@ -103,8 +103,10 @@ def _serve(conn, parent_end=None) -> None:
 
 class _Helper:
     def __init__(self) -> None:
-        # Forked while DART is not loaded (no fork of a process holding it), else spawned.
-        forked = "dartpy" not in sys.modules
+        # Forked while no simulation has run here: before DART is loaded, or in a command the
+        # warm server forked (DART imported, no world built yet, as in the server itself).
+        from pipeline import server
+        forked = "dartpy" not in sys.modules or server.serving()
         context = multiprocessing.get_context("fork" if forked else "spawn")
         self._conn, child = context.Pipe()
         self._process = context.Process(target=_serve, daemon=True, name="frtv-log-writer",
