@@ -128,10 +128,7 @@ def test_killing_a_fork_pool_command_stops_its_sweep(tmp_path):
         time.sleep(0.02)
     proc.kill()
     proc.wait()
-    deadline = time.monotonic() + 30
-    while _session_processes(proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not _session_processes(proc.pid), "processes of the killed command live on"
+    _assert_session_ends(proc.pid, "processes of the killed command live on")
     done = list(tmp_path.glob("*/summary.json"))
     assert 1 <= len(done) < 8, "the sweep went on without its command"
     for folder in tmp_path.iterdir():
@@ -152,10 +149,18 @@ def test_killing_a_command_alone_ends_its_log_writer(tmp_path):
     assert len(_session_processes(proc.pid)) >= 2, "no log writer started"
     proc.kill()
     proc.wait()
+    _assert_session_ends(proc.pid, "the log writer outlived its command")
+
+
+def _assert_session_ends(session_id: int, message: str) -> None:
+    """Wait up to 30 s for a session's processes to end; kill what is left before failing."""
     deadline = time.monotonic() + 30
-    while _session_processes(proc.pid) and time.monotonic() < deadline:
+    while _session_processes(session_id) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not _session_processes(proc.pid), "the log writer outlived its command"
+    left = _session_processes(session_id)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, message
 
 
 def test_fit_and_index_skip_a_corrupt_run_folder_naming_the_file(tmp_path):
