@@ -20,6 +20,31 @@ REFERENCE = ROOT / "data" / "reference"
 os.environ.setdefault("FRTV_SERVER", "off")
 
 
+def _stat_fields(pid: int | str) -> list[str] | None:
+    """/proc/<pid>/stat after the command name: state, ppid, pgrp, session, ...; None if gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+
+
+def running(pid: int) -> bool:
+    """Whether ``pid`` runs (ended, even if not reaped yet, it does not)."""
+    fields = _stat_fields(pid)
+    return fields is not None and fields[0] != "Z"
+
+
+def live_processes(*, session: int | None = None, group: int | None = None) -> list[int]:
+    """Pids of the live (not zombie) processes of a session or of a process group."""
+    column, wanted = (3, session) if session is not None else (2, group)
+    pids = []
+    for entry in Path("/proc").glob("[0-9]*"):
+        fields = _stat_fields(entry.name)
+        if fields and int(fields[column]) == wanted and fields[0] != "Z":
+            pids.append(int(entry.name))
+    return pids
+
+
 def compose_config(overrides=()):
     """The real config tree, composed as the CLI would with these overrides."""
     app_config.register()

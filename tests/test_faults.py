@@ -7,7 +7,6 @@ import re
 import signal
 import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -19,7 +18,7 @@ from frtv_dart.params import GroundParams, RunParams, SimParams, VehicleParams
 from frtv_dart.simulate import _Watchdog, simulate
 from frtv_dart.steering import BasicSteering
 from pipeline import runs
-from tests.conftest import ROOT, pipeline_command, run_pipeline
+from tests.conftest import ROOT, live_processes, pipeline_command, run_pipeline
 
 
 def _turn(vehicle=VehicleParams(), ground=GroundParams(), sim=SimParams(), **run):
@@ -102,19 +101,6 @@ def test_a_sweep_killed_with_sigkill_resumes_with_only_complete_files(tmp_path):
             assert not list(folder.glob(".*.partial"))
 
 
-def _session_processes(session_id: int) -> list[int]:
-    """Pids of the live (not zombie) processes of a session."""
-    pids = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[3]) == session_id and fields[0] != "Z":
-            pids.append(int(stat.parent.name))
-    return pids
-
-
 def test_killing_a_fork_pool_command_stops_its_sweep(tmp_path):
     """SIGKILL to the command's process alone (not its group): the warm pool dies with it and
     its workers stop after their current run, rather than running the sweep to its end."""
@@ -144,9 +130,9 @@ def test_killing_a_command_alone_ends_its_log_writer(tmp_path):
                          f"hydra.sweep.dir={tmp_path}"),
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + 120
-    while len(_session_processes(proc.pid)) < 2 and time.monotonic() < deadline:
+    while len(live_processes(session=proc.pid)) < 2 and time.monotonic() < deadline:
         time.sleep(0.02)
-    assert len(_session_processes(proc.pid)) >= 2, "no log writer started"
+    assert len(live_processes(session=proc.pid)) >= 2, "no log writer started"
     proc.kill()
     proc.wait()
     _assert_session_ends(proc.pid, "the log writer outlived its command")
@@ -155,9 +141,9 @@ def test_killing_a_command_alone_ends_its_log_writer(tmp_path):
 def _assert_session_ends(session_id: int, message: str) -> None:
     """Wait up to 30 s for a session's processes to end; kill what is left before failing."""
     deadline = time.monotonic() + 30
-    while _session_processes(session_id) and time.monotonic() < deadline:
+    while live_processes(session=session_id) and time.monotonic() < deadline:
         time.sleep(0.05)
-    left = _session_processes(session_id)
+    left = live_processes(session=session_id)
     for pid in left:
         os.kill(pid, signal.SIGKILL)
     assert not left, message

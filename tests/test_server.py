@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tests.conftest import ROOT, pipeline_command
+from tests.conftest import ROOT, live_processes, pipeline_command, running
 
 TURN = ["stage=simulate", "run.max_heading_deg=5", "sim.output_rate_hz=10"]
 
@@ -51,7 +51,7 @@ def _processes_of(folder: str) -> list[int]:
     pids = []
     for environ in Path("/proc").glob("[0-9]*/environ"):
         try:
-            if marker in environ.read_bytes().split(b"\0") and _running(int(environ.parent.name)):
+            if marker in environ.read_bytes().split(b"\0") and running(int(environ.parent.name)):
                 pids.append(int(environ.parent.name))
         except OSError:
             continue
@@ -131,19 +131,6 @@ def test_an_edited_source_file_sends_commands_cold_and_the_server_away(served, t
         os.utime(source, ns=(before.st_atime_ns, before.st_mtime_ns))
 
 
-def _group_processes(group_id: int) -> list[int]:
-    """Pids of the live (not zombie) processes of a process group."""
-    pids = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[2]) == group_id and fields[0] != "Z":
-            pids.append(int(stat.parent.name))
-    return pids
-
-
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT])
 def test_a_killed_or_interrupted_caller_stops_its_served_sweep(served, tmp_path, signum):
     """SIGKILL: the command and its workers are killed with the caller. SIGINT (Ctrl-C): the
@@ -160,9 +147,9 @@ def test_a_killed_or_interrupted_caller_stops_its_served_sweep(served, tmp_path,
     assert caller.wait(timeout=60) == -signum
     (command,) = _served_pids(served)
     deadline = time.monotonic() + 30
-    while _group_processes(command) and time.monotonic() < deadline:
+    while live_processes(group=command) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not _group_processes(command), "processes of the stopped command live on"
+    assert not live_processes(group=command), "processes of the stopped command live on"
     assert 1 <= len(list(tmp_path.glob("*/summary.json"))) < 8
 
 
@@ -178,15 +165,7 @@ def test_start_is_idempotent_and_stop_stops_it(served):
                           text=True, timeout=60)
     assert "stopped 1 warm server" in stop.stdout
     assert not list(Path(served["FRTV_SERVER_DIR"]).glob("*.sock"))
-    assert not _running(pid)
-
-
-def _running(pid: int) -> bool:
-    """Whether ``pid`` runs (ended, even if not reaped yet, it does not)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+    assert not running(pid)
 
 
 def test_two_starts_at_once_give_one_server():
