@@ -67,7 +67,10 @@ hydra:
     # Hydra's basic sweeper that checks every job before the first one starts, shows the
     # sweep's progress and writes its index (hydra_plugins/frtv_dart/checked_sweeper.py).
     _target_: hydra_plugins.frtv_dart.checked_sweeper.CheckedSweeper
-    max_batch_size: null
+    # Jobs go to the launcher in batches of at most this many, each batch's results reduced to
+    # a line per job before the next: the launching process's memory stays flat however large
+    # the sweep (null: one batch; a cluster launcher may want every job queued at once).
+    max_batch_size: 100
     params: {}
   # outputs/runs/<run name> for a turn, outputs/routes/<route>_<driver>_v<speed> for a route,
   # outputs/<stage> for the other stages; a sweep's run folders are named by their run

@@ -48,7 +48,8 @@ def run_sweep(task_overrides: list[str], hydra_overrides: list[str], sweep_dir: 
             hydra_context=HydraContext(config_loader=loader, callbacks=Callbacks(master)),
             task_function=task, config=master)
         sweeps.save_multirun_config(sweep_dir, master)
-        return sweeps.launch(launcher, sweep_dir, jobs, label)
+        return sweeps.launch(launcher, sweep_dir, jobs, label,
+                             batch_size=master.hydra.sweeper.get("max_batch_size"))
     finally:
         HydraConfig.instance().set_config(caller_config)
         configure_log(caller.job_logging, caller.verbose)

@@ -142,17 +142,27 @@ def outcome_of(overrides: Sequence[str], job_return: JobReturn) -> JobOutcome:
 
 
 def launch(launcher, sweep_dir: Path, jobs: Sequence[Sequence[str]],
-           label: str, folders: Sequence[Path] | None = None) -> list[JobOutcome]:
-    """Launch the (checked) jobs, following their progress; write the sweep's index. When the
-    launcher itself stops (Hydra's own files cannot be written: a full disk), each job is
-    judged by its folder (``folders``, in the jobs' order): finished if it verifies."""
+           label: str, folders: Sequence[Path] | None = None,
+           batch_size: int | None = None) -> list[JobOutcome]:
+    """Launch the (checked) jobs, following their progress; write the sweep's index.
+
+    The launcher gets the jobs in batches of at most ``batch_size`` (None: all at once), and
+    each batch's JobReturns (every one holds its job's whole config) are reduced to outcomes
+    before the next starts, so the launching process's memory does not grow with the sweep.
+    When the launcher itself stops (Hydra's own files cannot be written: a full disk), each job
+    is judged by its folder (``folders``, in the jobs' order): finished if it verifies."""
     from pipeline.stages.index import describe, write_index
     sweep_dir.mkdir(parents=True, exist_ok=True)
     log.info(f"{label}: {len(jobs)} runs -> {sweep_dir}")
+    size = max(1, batch_size or len(jobs))
+    outcomes: list[JobOutcome] = []
     try:
         with SweepProgress(sweep_dir, len(jobs), label):
-            returns = launcher.launch([list(j) for j in jobs], initial_job_idx=0)
-        outcomes = [outcome_of(o, r) for o, r in zip(jobs, returns)]
+            for first in range(0, len(jobs), size):
+                batch = [list(j) for j in jobs[first:first + size]]
+                returns = launcher.launch(batch, initial_job_idx=first)
+                outcomes += [outcome_of(o, r) for o, r in zip(batch, returns)]
+                del returns
     except OSError as exc:
         if folders is None:
             raise

@@ -45,7 +45,7 @@ class CheckedSweeper(BasicSweeper):
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweeps.save_multirun_config(sweep_dir, self.config)
         outcomes = sweeps.launch(self.launcher, sweep_dir, jobs, label=sweep_dir.name,
-                                 folders=self._folders)
+                                 folders=self._folders, batch_size=self.max_batch_size)
         failed = sweeps.failures(outcomes)
         if failed:
             sys.stderr.write(f"error: {len(failed)} of {len(outcomes)} jobs did not complete:\n"
