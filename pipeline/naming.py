@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 from typing import Any
 
 # Longest readable folder name; longer ones are cut and end in a hash of the whole name.
@@ -13,7 +14,7 @@ def format_number(value: Any) -> str:
     """A number as a person writes it, without losing a digit: 30.0 -> '30', 0.70 -> '0.7',
     30.0000001 -> '30.0000001' (the shortest text that reads back as the same float)."""
     number = float(value)
-    if number == int(number) and abs(number) < 1e15:
+    if math.isfinite(number) and number == int(number) and abs(number) < 1e15:
         return str(int(number))
     return repr(number)
 

@@ -57,7 +57,12 @@ def discard_hydra_files(out_dir: Path) -> None:
     if all(e.name in _HYDRA_OWN or e.suffix == ".log" for e in entries):
         for entry in entries:
             shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
-        try:
-            out_dir.rmdir()
-        except OSError:
-            pass
+        # The folder, and the empty folders Hydra made for it under the working folder
+        # (outputs/runs/ of a refused first run).
+        folder, stop = out_dir.absolute(), Path.cwd().absolute()
+        while folder == out_dir.absolute() or stop in folder.parents:
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+            folder = folder.parent
