@@ -103,3 +103,15 @@ def test_the_soils_study_fits_every_ground_and_transfers_the_coefficients(tmp_pa
     assert "## Soils" in md and "Table S2 — the transfer matrix" in md
     assert (tmp_path / "report" / "figures" / "figS3_transfer.png").is_file()
     assert "study: done" in proc.stdout
+
+
+def test_the_source_study_on_a_soil_reports_it_as_that_soil(tmp_path):
+    # The source's study run on a soil ground: every step, and a report that names the soil
+    # where the hard ground's calibration would be.
+    proc = study(tmp_path, "ground=clay", "log=off")
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
+    assert set(runs["ground"]) == {"clay"}
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "ran on the soil `clay`" in md and "are on the soil `clay`, not on the hard" in md
+    assert "stiction speed** v_s" not in md  # the hard ground's calibration
+    assert "study: done" in proc.stdout

@@ -187,6 +187,16 @@ def comparison_section(samples, paper, law: str, number: int) -> list[str]:
 def calibration_section(study: Study) -> list[str]:
     basic = next(r for r in study.runs if r.role == "basic")
     v, g = basic.config["vehicle"], basic.config["ground"]
+    if "static_speed_m_s" not in g:  # a soil: the calibration is the hard ground's
+        return ["## What was calibrated, and what was not", "",
+                f"This study ran on the soil `{g['name']}` (a Bekker-Wong / Janosi-Hanamoto "
+                "ground, `frtv_dart/soil.py`), whose values and their sources are in "
+                f"`conf/ground/{g['name']}.yaml`. Nothing was calibrated on it: the vehicle's "
+                "values are those calibrated on the hard ground against the source's basic "
+                f"tables (contact length {v['track_contact_length_m']:g} m, centre of mass "
+                f"{v['com_forward_m']:g} m ahead of the patches' centre), and the source's "
+                "published tables, made on hard ground, are shown beside these runs for "
+                "scale, not as a target.", ""]
     return ["## What was calibrated, and what was not", "",
             "The source does not give the track geometry, the mass distribution or its "
             "friction curve's values. Three values were fitted to its three published basic "
@@ -225,6 +235,10 @@ def theory_section(study: Study) -> list[str]:
              "the centripetal load and the turn's transient; with a near-Coulomb curve and many "
              "contact points the model agrees with the theory within 2 % for 2 and 4 rows at "
              "two contact lengths (`tests/frtv_dart/test_theory.py`).", ""]
+    if "static_speed_m_s" not in basic.config["ground"]:
+        lines += [f"These runs are on the soil `{basic.config['ground']['name']}`, which the "
+                  "theory does not describe (sinkage, shear displacement): the difference below "
+                  "is the soil's, not a check of the model.", ""]
     if not frame.empty:
         lines += table(frame, "Table 4 — the theory's radius ratio beside our basic runs' "
                               "(speed / yaw rate over the last 30 % of each run).",
@@ -341,6 +355,13 @@ def build_markdown(study: Study, samples, paper, theta, head, figures, out_dir,
     lines += list(extra)
     lines += definitions_section()
     lines += ["## The model and its assumptions", "", MODEL_TEXT, ""]
+    ground = next(r for r in study.runs if r.role == "basic").config["ground"]
+    if "static_speed_m_s" not in ground:
+        lines += [f"These runs are on the soil `{ground['name']}`, not on the hard ground the "
+                  "contact law above describes: pressure-sinkage after Bekker and Wong, shear "
+                  "stress after Janosi and Hanamoto on the shear displacement along each piece "
+                  f"of track (`frtv_dart/soil.py`, values in `conf/ground/{ground['name']}.yaml`)."
+                  "", ""]
     lines += runs_section(study, samples)
     lines += run_tables_section(samples, study)
     return "\n".join(lines) + "\n"
