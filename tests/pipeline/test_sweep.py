@@ -156,3 +156,15 @@ def test_jobs_checked_from_a_derived_config_see_what_hydra_composes():
             assert derived.hydra.sweep.subdir == composed.hydra.sweep.subdir
         # A config group in the sweep is Hydra's to compose.
         assert sweeps.derived_config(first, ["ground=hard"], ["ground=ooze"]) is None
+
+
+def test_a_sweep_in_batches_runs_every_job_once_and_counts_them_all(tmp_path):
+    # Three jobs in batches of two: the launcher is called twice, the jobs keep distinct
+    # numbers and the count runs to 3/3 across the batches.
+    proc = sweep(tmp_path, "run.radius_m=30,40,50", "hydra.sweeper.max_batch_size=2")
+    lines = job_lines(proc)
+    assert sorted(int(line[1:].split("/")[0]) for line in lines) == [1, 2, 3]
+    assert all("/3 " in line for line in lines)
+    assert sorted(p.stem for p in (tmp_path / ".progress").glob("*.done")) == ["0", "1", "2"]
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
+    assert sorted(runs["radius_m"]) == [30.0, 40.0, 50.0] and runs["run_id"].is_unique
