@@ -166,18 +166,13 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
 
     # The sprocket axis is body -x (see vehicle.py), as VehicleForces assumes.
     assert tuple(model.sprocket_axis_body) == (-1.0, 0.0, 0.0)
-    forces = VehicleForces(contact, vehicle.sprocket_radius_m, model.buoyancy_force_n,
-                           model.buoyancy_centre_body_m, dt_s=dt)
-    set_torques = [j.getChildBodyNode().setExtTorque for j in model.sprockets]
-    torques, commands = forces.torques, forces.commands
-    row_torques = [torques[i] for i in range(n_rows)]
+    forces = VehicleForces.of_model(model, vehicle, contact)
+    commands, motor = forces.commands, forces.motor_torques_n_m
     set_commands = model.skeleton.setCommands
     update = forces.update
 
     def apply_forces(q, dq, omega_cmd) -> float:
         heading = update(q, dq, omega_cmd)
-        for set_torque, row_torque in zip(set_torques, row_torques):
-            set_torque(row_torque)
         set_commands(commands)
         return heading
 
@@ -210,7 +205,6 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
     if status != STATUS_FAILED:
         reason = f"time limit {limit_s:g} s reached"
     progress_every = max(1, int(round(1.0 / dt)))
-    torque = np.zeros(n_rows)  # the motor torque of the last recorded step
     heading = 0.0
     get_positions, get_velocities = model.positions, model.velocities
     frame_position = model.frame_position_m
@@ -238,12 +232,11 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
         if done and status != STATUS_FAILED:
             status, reason = STATUS_COMPLETED, ""
         if last:
-            rows.add(t, q, dq, omega_cmd, torque, task.theta)
+            rows.add(t, q, dq, omega_cmd, motor, task.theta)
             break
         world_step()
-        if step % rows_every == 0:
-            torque = model.sprocket_torques_n_m()  # what the motors gave over this step
-            rows.add(t, q, dq, omega_cmd, torque, task.theta)
+        if step % rows_every == 0:  # the state at t, what was commanded and the motors gave
+            rows.add(t, q, dq, omega_cmd, motor, task.theta)
         if progress is not None and step % progress_every == 0:
             progress(task.theta, t)
     wall_s = time.perf_counter() - wall_start

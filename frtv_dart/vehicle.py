@@ -1,10 +1,11 @@
 """The FRTV as a DART multibody model.
 
 One free body for the rigidly joined device, frame and buoyancy module; four track-row
-bodies welded to it; four sprockets on revolute joints, servo-driven at the commanded angular
-velocity within a motor torque limit. The ground is not a DART body: the contact force element
-(``frtv_dart.contact``) applies the track-ground forces, so DART's collision and friction
-pyramid are not used at all.
+bodies welded to it; four sprockets on torque-driven revolute joints, which
+``frtv_dart.forces`` servoes to the commanded angular velocity within the motor torque limit.
+The ground is not a DART body: the contact force element (``frtv_dart.contact``) applies the
+track-ground forces, so DART's collision, friction pyramid and constraint solver have nothing
+to do.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ class FrtvModel:
     buoyancy_force_n: float
     buoyancy_centre_body_m: np.ndarray
     static_sinkage_m: float
+    sprocket_inertia_kg_m2: float  # of each sprocket about its axis (what its motor drives)
 
     @property
     def n_rows(self) -> int:
@@ -93,10 +95,6 @@ class FrtvModel:
         """Angular velocity of every sprocket, positive driving forward (n_rows,)."""
         return dq[_SPROCKETS:]
 
-    def sprocket_torques_n_m(self) -> np.ndarray:
-        """Motor torque of every sprocket in the last step (the servo's constraint impulse)."""
-        return self.skeleton.getJointConstraintImpulses()[_SPROCKETS:] / self.world.getTimeStep()
-
 
 def _box_inertia(mass_kg: float, size_m) -> tuple[float, float, float]:
     sx, sy, sz = size_m
@@ -108,6 +106,11 @@ def _translation(xyz) -> dart.math.Isometry3:
     transform = dart.math.Isometry3()
     transform.set_translation(np.asarray(xyz, dtype=float))
     return transform
+
+
+def sprocket_inertia_kg_m2(vehicle: VehicleParams) -> float:
+    """Moment of inertia of a sprocket (a disc of SR) about its axis."""
+    return 0.5 * vehicle.sprocket_mass_kg * vehicle.sprocket_radius_m ** 2
 
 
 def sprocket_position_body(vehicle: VehicleParams, i: int) -> np.ndarray:
@@ -158,10 +161,11 @@ def build_model(vehicle: VehicleParams, ground, dt_s: float) -> FrtvModel:
         r = vehicle.sprocket_radius_m
         m = vehicle.sprocket_mass_kg
         sprocket.setMass(m)
-        sprocket.setMomentOfInertia(0.5 * m * r * r, 0.25 * m * r * r, 0.25 * m * r * r)
-        joint.setActuatorType(dart.dynamics.ActuatorType.SERVO)
-        joint.setForceUpperLimit(0, vehicle.max_motor_torque_n_m)
-        joint.setForceLowerLimit(0, -vehicle.max_motor_torque_n_m)
+        sprocket.setMomentOfInertia(sprocket_inertia_kg_m2(vehicle), 0.25 * m * r * r,
+                                    0.25 * m * r * r)
+        # Its generalised force is the motor's torque plus the belt's load (forces.py); the
+        # torque limit is the motor's, applied there, not a bound on that sum.
+        joint.setActuatorType(dart.dynamics.ActuatorType.FORCE)
         sprockets.append(joint)
 
     world = dart.simulation.World()
@@ -175,7 +179,8 @@ def build_model(vehicle: VehicleParams, ground, dt_s: float) -> FrtvModel:
                      sprocket_axis_body=axis, buoyancy_force_n=buoyancy_n,
                      buoyancy_centre_body_m=np.array([0.0, vehicle.com_forward_m,
                                                       vehicle.buoyancy_centre_height_m]),
-                     static_sinkage_m=sinkage)
+                     static_sinkage_m=sinkage,
+                     sprocket_inertia_kg_m2=sprocket_inertia_kg_m2(vehicle))
 
 
 def place(model: FrtvModel, heading_deg: float) -> None:

@@ -39,8 +39,7 @@ def _settle(vehicle, steps=600):
     model = build_model(vehicle, ground, sim.dt_s)
     place(model, 0.0)
     element = contact.TrackContact(vehicle, ground)
-    forces = VehicleForces(element, vehicle.sprocket_radius_m, model.buoyancy_force_n,
-                           model.buoyancy_centre_body_m)
+    forces = VehicleForces.of_model(model, vehicle, element)
     for _ in range(steps):
         q, dq = model.positions(), model.velocities()
         forces.update(q, dq, np.zeros(model.n_rows))
@@ -149,22 +148,33 @@ def test_compiled_force_element_equals_the_numpy_reference():
             assert_allclose(t, t_ref, rtol=1e-12, atol=1e-9)
 
 
-def test_compiled_step_forces_equal_the_numpy_assembly():
-    vehicle, ground = VehicleParams(com_forward_m=0.3), GroundParams()
+@pytest.mark.parametrize("limit_n_m", [60000.0, 500.0], ids=["free", "bound"])
+def test_compiled_step_forces_equal_the_numpy_assembly(limit_n_m):
+    # With a low torque limit most motors are bound, and the compiled balance (false position)
+    # must find what scipy's brentq finds.
+    vehicle = VehicleParams(com_forward_m=0.3, max_motor_torque_n_m=limit_n_m)
+    ground = GroundParams()
     model = build_model(vehicle, ground, 0.005)
-    forces = VehicleForces(contact.TrackContact(vehicle, ground), vehicle.sprocket_radius_m,
-                           model.buoyancy_force_n, model.buoyancy_centre_body_m)
+    forces = VehicleForces.of_model(model, vehicle, contact.TrackContact(vehicle, ground))
     rng = np.random.default_rng(3)
-    for _ in range(200):
+    bound = 0
+    for k in range(200):
         q = np.concatenate([rng.normal(size=3) * [0.02, 0.02, 3.0],
                             [*rng.normal(size=2) * 5, rng.uniform(-0.006, 0.001)], np.zeros(4)])
         dq = np.concatenate([rng.normal(size=3) * 0.02, rng.normal(size=3) * 0.5,
                              rng.uniform(0, 4, size=4)])
+        if k % 2:  # belts near the ground's speed: the balance inside the friction's stiction
+            forward = kinematics.rotation_from_rotvec(q)[:, 1]
+            ground_speed = dq[3:6] @ forward
+            dq[6:] = (ground_speed + rng.normal(size=4) * 0.005) / vehicle.sprocket_radius_m
+            dq[0:3] *= 0.01
         omega_cmd = rng.uniform(0, 4, size=4)
         heading = forces.update(q, dq, omega_cmd)
-        commands, torques = forces.reference(q, dq, omega_cmd)
-        assert_allclose(forces.commands, commands, rtol=1e-12, atol=1e-8)
-        assert_allclose(forces.torques, torques, rtol=1e-12, atol=1e-8)
+        commands, motor = forces.reference(q, dq, omega_cmd)
+        assert_allclose(forces.commands, commands, rtol=1e-7, atol=1e-6)
+        assert_allclose(forces.motor_torques_n_m, motor, rtol=1e-12, atol=1e-8)
+        bound += int(np.sum(np.abs(motor) >= limit_n_m))
         rotation = kinematics.rotation_from_rotvec(q)
         assert_allclose(forces.rotation, rotation, atol=1e-14)
         assert_allclose(heading, kinematics.heading_deg(rotation))
+    assert (bound > 100) == (limit_n_m < 1000)

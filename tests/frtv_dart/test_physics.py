@@ -97,6 +97,22 @@ def test_trajectory_columns_and_rate(right_turn):
     assert_allclose(traj["speed_m_s"].iloc[len(traj) // 2], 0.7, rtol=0.05)
 
 
+def test_the_motors_hold_their_torque_limit_and_the_rows_lag_when_it_binds(right_turn):
+    # Unbound (the default limit): the sprockets run at the commanded speed (above). With a
+    # limit below what the outer rows need, those motors give exactly the limit and their
+    # sprockets fall behind the command; no torque is ever beyond it.
+    needed = right_turn.trajectory["row_1_torque_n_m"].iloc[-2]
+    limit = 0.5 * needed
+    weak = VEHICLE.__class__(**{**VEHICLE.__dict__, "max_motor_torque_n_m": limit})
+    traj = turn(radius_m=30.0, speed_m_s=0.7, max_theta_deg=20.0, time_limit_s=30.0,
+                vehicle=weak).trajectory
+    torques = traj[[f"row_{i}_torque_n_m" for i in range(1, 5)]].to_numpy()
+    assert np.abs(torques).max() <= limit * (1 + 1e-12)
+    late = traj.iloc[len(traj) // 2:]
+    assert_allclose(late["row_1_torque_n_m"], limit, rtol=1e-12)
+    assert (late["row_1_actual_rad_s"] < 0.99 * late["row_1_cmd_rad_s"]).all()
+
+
 def test_a_run_is_the_same_run_after_run():
     a = turn(radius_m=40.0, max_theta_deg=10.0)
     b = turn(radius_m=40.0, max_theta_deg=10.0)

@@ -31,9 +31,7 @@ class Harness:
         self.contact = SoilContact(vehicle, soil)
         if depth_m > 0:
             self.contact.start_at_rest(depth_m)
-        self.forces = VehicleForces(self.contact, vehicle.sprocket_radius_m,
-                                    self.model.buoyancy_force_n,
-                                    self.model.buoyancy_centre_body_m, dt_s=dt)
+        self.forces = VehicleForces.of_model(self.model, vehicle, self.contact)
 
     def step(self, omega_cmd, lift_n=0.0, drawbar_n=0.0):
         m = self.model
@@ -43,8 +41,6 @@ class Harness:
         forward = self.forces.rotation[:, 1]
         commands[5] += lift_n
         commands[3:5] -= drawbar_n * forward[:2]
-        for joint, torque in zip(m.sprockets, self.forces.torques):
-            joint.getChildBodyNode().setExtTorque(torque)
         m.skeleton.setCommands(commands)
         m.world.step()
 

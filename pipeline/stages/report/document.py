@@ -24,8 +24,8 @@ A_TARGET_PCT = 10.0  # a(theta) within this of the source's Eq. 12 at 10-40 deg
 
 MODEL_TEXT = """\
 - **Bodies.** One free body for the rigidly joined device, frame and buoyancy module; one
-  track-row body per row welded to it; one sprocket per row on a revolute joint, a DART servo
-  held at the commanded speed within a torque limit. Total mass 25 t (the inertia is that of
+  track-row body per row welded to it; one sprocket per row on a revolute joint whose motor is
+  an ideal velocity servo within a torque limit. Total mass 25 t (the inertia is that of
   25 t); buoyancy of 15 t × g acts at the centre of buoyancy, so the ground carries 10 t × g.
 - **Track rows as rigid contact patches** of `vehicle.track_contact_length_m` ×
   `vehicle.track_width_m`, sampled by `ground.points_along` × `ground.points_across` points.
