@@ -277,6 +277,12 @@ class RouteTask:
                                                                  use_alpha)
         self.planned = place(route)
         self.path = polyline(route)
+        # The route's points as floats for the nearest-point walk, each joint's repeated point
+        # once (the first, as the segment that ends there), with their indices in the path.
+        xy = self.path.xy
+        distinct = np.r_[True, np.hypot(*np.diff(xy, axis=0).T) > 1e-9]
+        self._walk = np.flatnonzero(distinct).tolist()
+        self._path_x, self._path_y = xy[distinct, 0].tolist(), xy[distinct, 1].tolist()
         self.current = 0
         self.segment = self.planned[0]  # as driven: re-laid from the vehicle for open loop
         self.starts: list[tuple[int, float, float, float, float]] = []
@@ -314,14 +320,20 @@ class RouteTask:
         return self._unwrapped
 
     def _project(self, p: np.ndarray) -> int:
-        """Index of the route point nearest ``p``, searched near the last one (the vehicle
-        moves along the route; a window keeps the search local and cheap)."""
-        lo = max(0, self._nearest - 40)
-        hi = min(len(self.path.s_m), self._nearest + 400)
-        d = self.path.xy[lo:hi] - p
-        k = lo + int(np.argmin(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]))
+        """Index of the route point nearest ``p``, walked to from the last one (the vehicle
+        moves along the route a few centimetres per update, and the distance to a route whose
+        radii are metres has one minimum near it)."""
+        xs, ys, x, y = self._path_x, self._path_y, float(p[0]), float(p[1])
+        k, last = self._nearest, len(xs) - 1
+        best = (xs[k] - x) ** 2 + (ys[k] - y) ** 2
+        for step in (1, -1):
+            while 0 <= k + step <= last:
+                d2 = (xs[k + step] - x) ** 2 + (ys[k + step] - y) ** 2
+                if d2 >= best:
+                    break
+                k, best = k + step, d2
         self._nearest = k
-        return k
+        return self._walk[k]
 
     def _feed_forward(self) -> float:
         seg = self.segment
