@@ -132,6 +132,19 @@ def drive_along(task, xy, heading_deg, dt=0.02):
     return None
 
 
+@pytest.mark.parametrize("offset_m", [0.0, 0.3, -1.5])
+def test_the_tracker_finds_the_nearest_route_point_across_every_joint(offset_m):
+    # A vehicle moving along the lawnmower beside it: at each update the point the tracker
+    # projects on is as near as the nearest of the whole route (through straight-arc joints).
+    task = RouteTask(VEHICLE, LAWNMOWER, DriveParams(driver="tracker"))
+    path = task.path
+    side = np.column_stack([np.cos(path.heading_rad), -np.sin(path.heading_rad)])
+    for xy in (path.xy + offset_m * side)[::7]:
+        k = task._project(xy)
+        assert math.dist(path.xy[k], xy) <= np.hypot(*(path.xy - xy).T).min() + 1e-9
+    assert path.s_m[k] == pytest.approx(path.length_m, abs=0.5)
+
+
 def test_an_open_loop_driver_ends_an_arc_of_270_deg_when_it_has_swept_it():
     route = RouteParams("long", [arc(30, 270, "right"), straight(5)])
     task = RouteTask(VEHICLE, route, DriveParams(driver="basic", ramp_s=0.0))
