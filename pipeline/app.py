@@ -8,6 +8,7 @@ setting and exit status 2, with nothing written.
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import signal
@@ -78,6 +79,19 @@ def main() -> None:
     # A log file that cannot be written (a full disk) must not print logging's own traceback
     # over the one error the command reports.
     logging.raiseExceptions = False
+    try:
+        _run()
+    finally:
+        # Spare the interpreter's exit its garbage collection over everything the command
+        # made (pandas, numba, DART, Hydra): about 0.4 s of a turn's 3 s on 2 cores. Frozen
+        # objects are still released by reference counting as the modules are torn down and
+        # atexit handlers run as before; only cycles among them are left to the process's
+        # end, which Python does not promise to collect at exit anyway.
+        gc.freeze()
+
+
+def _run() -> None:
+    """``main``'s work, with Hydra's and our errors turned into one line and an exit status."""
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
     try:
