@@ -44,6 +44,13 @@ class Command(subprocess.Popen):
         return Path(self.logs[which]).read_text()
 
 
+def _as_from_a_terminal() -> None:
+    # A shell without job control starts background commands with SIGINT ignored, and Python
+    # then keeps it ignored: the tests' commands get Ctrl-C as a terminal's foreground job,
+    # however the test run itself was started.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(*overrides, cwd=ROOT) -> Command:
     logs = {}
     streams = {}
@@ -51,7 +58,8 @@ def start(*overrides, cwd=ROOT) -> Command:
         fd, logs[which] = __import__("tempfile").mkstemp(prefix=f"frtv-{which}-")
         streams[which] = os.fdopen(fd, "w")
     proc = Command(pipeline_command(*overrides), cwd=cwd, stdout=streams["stdout"],
-                   stderr=streams["stderr"], text=True, start_new_session=True)
+                   stderr=streams["stderr"], text=True, start_new_session=True,
+                   preexec_fn=_as_from_a_terminal)
     for stream in streams.values():
         stream.close()
     proc.logs = logs
