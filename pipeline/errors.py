@@ -40,7 +40,9 @@ def one_line(exc: BaseException) -> str:
     conversion = re.search(r"Value '([^']*)' of type '\w+' could not be converted to (\w+)", text)
     if key and conversion:
         value, kind = conversion.groups()
-        return f"{key.group(1)} must be a {kind.lower()}, got '{value}'"
+        kind = kind.lower()
+        article = "an" if kind[0] in "aeiou" else "a"
+        return f"{key.group(1)} must be {article} {kind}, got '{value}'"
     unknown = re.search(r"Key '([^']+)' not in '(\w+)'", text)
     if key and unknown:
         return (f"{key.group(1)} is not a setting ({unknown.group(2)} has no key "

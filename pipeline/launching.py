@@ -41,6 +41,7 @@ def run_sweep(task_overrides: list[str], hydra_overrides: list[str], sweep_dir: 
         from pipeline.errors import one_line
         raise ConfigError(one_line(exc)) from None
     jobs = sweeps.plan_jobs(loader, list(master.hydra.overrides.task))
+    size = sweeps.batch_size(master.hydra.sweeper.get("max_batch_size"))
     try:
         HydraConfig.instance().set_config(master)
         sweeps.check_jobs(loader, master, jobs)
@@ -48,8 +49,7 @@ def run_sweep(task_overrides: list[str], hydra_overrides: list[str], sweep_dir: 
             hydra_context=HydraContext(config_loader=loader, callbacks=Callbacks(master)),
             task_function=task, config=master)
         sweeps.save_multirun_config(sweep_dir, master)
-        return sweeps.launch(launcher, sweep_dir, jobs, label,
-                             batch_size=master.hydra.sweeper.get("max_batch_size"))
+        return sweeps.launch(launcher, sweep_dir, jobs, label, batch_size=size)
     finally:
         HydraConfig.instance().set_config(caller_config)
         configure_log(caller.job_logging, caller.verbose)

@@ -141,6 +141,14 @@ def outcome_of(overrides: Sequence[str], job_return: JobReturn) -> JobOutcome:
     return JobOutcome(list(overrides), None, text.splitlines()[0] if text else "failed")
 
 
+def batch_size(value) -> int | None:
+    """``hydra.sweeper.max_batch_size``, checked: null or an integer >= 1."""
+    if value is None or (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+        return value
+    raise ConfigError(f"hydra.sweeper.max_batch_size must be null (all jobs at once) or an "
+                      f"integer >= 1, got {value!r}")
+
+
 def launch(launcher, sweep_dir: Path, jobs: Sequence[Sequence[str]],
            label: str, folders: Sequence[Path] | None = None,
            batch_size: int | None = None) -> list[JobOutcome]:

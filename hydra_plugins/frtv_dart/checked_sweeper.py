@@ -39,13 +39,14 @@ class CheckedSweeper(BasicSweeper):
         jobs = sweeps.plan_jobs(self.hydra_context.config_loader,
                                 list(arguments) + self._parse_config())
         try:
+            size = sweeps.batch_size(self.max_batch_size)
             self.validate_batch_is_legal(jobs)
         except ConfigError as exc:
             refuse(str(exc))
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweeps.save_multirun_config(sweep_dir, self.config)
         outcomes = sweeps.launch(self.launcher, sweep_dir, jobs, label=sweep_dir.name,
-                                 folders=self._folders, batch_size=self.max_batch_size)
+                                 folders=self._folders, batch_size=size)
         failed = sweeps.failures(outcomes)
         if failed:
             sys.stderr.write(f"error: {len(failed)} of {len(outcomes)} jobs did not complete:\n"

@@ -343,7 +343,8 @@ def _passed_on() -> tuple[list[str], list[str]]:
     hc = HydraConfig.get()
     task = [o for o in hc.overrides.task if not o.lstrip("+~").startswith(_OWN_KEYS)]
     launcher = [o for o in hc.overrides.hydra
-                if o.startswith(("hydra/launcher=", "hydra.launcher."))]
+                if o.startswith(("hydra/launcher=", "hydra.launcher.",
+                                 "hydra.sweeper.max_batch_size="))]
     return task, launcher
 
 
@@ -391,6 +392,10 @@ def prepare(cfg: DictConfig) -> StudyJob:
     build_sinks(cfg)
     from pipeline.outputs import job_output_dir, writable_folder
     writable_folder(job_output_dir(cfg), "hydra.run.dir")
+    hydra_node = cfg.get("hydra") or (HydraConfig.get() if HydraConfig.initialized() else None)
+    if hydra_node is not None:  # the study's sweeps take the command's batch size
+        from pipeline.sweeps import batch_size
+        batch_size(hydra_node.sweeper.get("max_batch_size"))
     # What every run shares besides what the study decides: changes it, and steps re-run.
     shared = {"physics": {k: v for k, v in settings.physics().items()
                           if k != "run" and not (study.grounds and k in ("ground", "sim"))},

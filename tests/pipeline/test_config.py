@@ -83,6 +83,8 @@ def test_cli_refuses_a_bad_radius_in_one_line_and_writes_nothing(tmp_path: Path)
     # Not a finite number: refused by the setting's range, not by the folder name it makes.
     (["stage=simulate", "run.radius_m=inf"], "run.radius_m must be in [1, 10000] m, got inf"),
     (["stage=simulate", "run.speed_m_s=nan"], "run.speed_m_s must be in (0, 5] m/s, got nan"),
+    # The study's sweeps take the command's batch size: checked before its first run.
+    (["hydra.sweeper.max_batch_size=0"], "hydra.sweeper.max_batch_size must be null"),
 ])
 def test_cli_turns_every_kind_of_bad_input_into_one_line(tmp_path, overrides, needle):
     proc = run_pipeline(*overrides, timeout=120, cwd=tmp_path)

@@ -168,3 +168,15 @@ def test_a_sweep_in_batches_runs_every_job_once_and_counts_them_all(tmp_path):
     assert sorted(p.stem for p in (tmp_path / ".progress").glob("*.done")) == ["0", "1", "2"]
     runs = pd.read_parquet(tmp_path / "runs.parquet")
     assert sorted(runs["radius_m"]) == [30.0, 40.0, 50.0] and runs["run_id"].is_unique
+
+
+@pytest.mark.parametrize("value, needle", [
+    ("0", "must be null (all jobs at once) or an integer >= 1, got 0"),
+    ("abc", "must be an integer, got 'abc'"),
+])
+def test_a_bad_batch_size_refuses_the_sweep_before_any_runs(tmp_path, value, needle):
+    proc = sweep(tmp_path / "s", "run.radius_m=30,40", f"hydra.sweeper.max_batch_size={value}",
+                 check=False)
+    assert proc.returncode == 2
+    assert error_lines(proc) == [f"error: hydra.sweeper.max_batch_size {needle}"]
+    assert not (tmp_path / "s").exists()
