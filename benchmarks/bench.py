@@ -1,6 +1,7 @@
 """Benchmark of the model and the pipeline: whole processes, medians, ratios within one run.
 
-    python benchmarks/bench.py [--repeats 5] [--routes] [--large] [--out outputs/bench.json]
+    python benchmarks/bench.py [--repeats 5] [--routes] [--large] [--turn-only]
+                               [--out outputs/bench.json]
 
 Every figure is the median of ``--repeats`` whole processes; variants that are compared take
 turns (round robin), so that a slow spell of a shared host falls on all of them, and ratios are
@@ -191,6 +192,8 @@ def main() -> None:
     parser.add_argument("--skip-study", action="store_true")
     parser.add_argument("--routes", action="store_true",
                         help="the lawnmower route per driver, and study=routes once")
+    parser.add_argument("--turn-only", action="store_true",
+                        help="only the turn (logging on and off, half step): a quick check")
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "bench.json")
     args = parser.parse_args()
     results = {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "repeats": args.repeats}
@@ -204,6 +207,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="frtv-bench-") as tmp:
         work = Path(tmp)
         record("turn", bench_turn(work, args.repeats))
+        if args.turn_only:
+            print(f"-> {args.out}")
+            return
         record("sweeps", bench_sweeps(work, max(1, args.repeats // 2)))
         if not args.skip_study:
             record("study", bench_study(work, args.study_repeats))
