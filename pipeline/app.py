@@ -79,6 +79,11 @@ def main() -> None:
     # A log file that cannot be written (a full disk) must not print logging's own traceback
     # over the one error the command reports.
     logging.raiseExceptions = False
+    # What the imports made lives as long as the process: frozen out of the collector's way,
+    # so that the collections a run triggers do not go over it again. ``python -m pipeline``
+    # imports with the collector off (__main__.py); it is on again from here.
+    gc.freeze()
+    gc.enable()
     try:
         _run()
     finally:
