@@ -204,14 +204,13 @@ def _step_kernel(points, q, dq, omega_cmd, params, scratch, rotation, commands, 
                     law[0], law[1], law[2], law[3], law[4], law[5], law[6], law[7],
                     wrench, traction)
     if _assemble(rotation, params, omega_cmd, dq[6:], wrench, traction, commands, motor):
-        none = np.zeros((1, 1))
+        # (scratch stands in for the soil's arrays, which hard ground does not read)
         _balance_bound_rows(scratch, traction, commands, motor, points, rotation, q, dq, params,
-                            False, 0.0, 0, 0, params, params, none, none, none, none)
+                            False, 0.0, 0, 0, params, params, scratch, scratch, scratch, scratch)
         # The contact again with the belts as they end the step: the frame is pushed by what
         # the bound rows' belts carry, the limit over SR.
-        _contact_kernel(points, rotation, q[3:6], dq[0:3], dq[3:6], scratch[9, :n_rows],
-                        int(params[_PER_ROW]), law[0], law[1], law[2], law[3], law[4], law[5],
-                        law[6], law[7], wrench, traction)
+        _tractions_at(scratch[9, :n_rows], wrench, traction, points, rotation, q, dq, params,
+                      False, 0.0, 0, 0, params, params, scratch, scratch, scratch, scratch)
         _frame_forces(rotation, params, wrench, commands)
         _bound_commands(params, dq, scratch, commands, motor)
     return math.degrees(math.atan2(rotation[0, 1], rotation[1, 1]))
@@ -240,10 +239,9 @@ def _soil_step_kernel(points, q, dq, omega_cmd, params, scratch, rotation, comma
                             spare[n_state:2 * n_state], spare[2 * n_state:2 * n_state + n_scratch],
                             rows)
         # The step again from its start with the belts as they end it (see _step_kernel).
-        state[:, :] = start
-        _soil_kernel(points, rotation, q[3:6], dq[0:3], dq[3:6], scratch[9, :n_rows], dt,
-                     n_along, n_across, law, gaps, state, soil_scratch, wrench, traction,
-                     rows_out)
+        _tractions_at(scratch[9, :n_rows], wrench, traction, points, rotation, q, dq, params,
+                      True, dt, n_along, n_across, law, gaps, start, state, soil_scratch,
+                      rows_out)
         _frame_forces(rotation, params, wrench, commands)
         _bound_commands(params, dq, scratch, commands, motor)
     return math.degrees(math.atan2(rotation[0, 1], rotation[1, 1]))
