@@ -160,7 +160,6 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
     model = build_model(vehicle, ground, sim.dt_s)
     place(model, initial_heading_deg)
     contact = make_contact(vehicle, ground, model.static_sinkage_m)
-    world = model.world
     dt = sim.dt_s
     n_rows = model.n_rows
 
@@ -170,11 +169,7 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
     commands, motor = forces.commands, forces.motor_torques_n_m
     set_commands = model.skeleton.setCommands
     update = forces.update
-
-    def apply_forces(q, dq, omega_cmd) -> float:
-        heading = update(q, dq, omega_cmd)
-        set_commands(commands)
-        return heading
+    advance = model.stepper()
 
     watch = _Watchdog(sim, speed_m_s, ramp_s, dt)
     status, reason = STATUS_TIME_LIMIT, ""
@@ -182,22 +177,22 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
     zero = np.zeros(n_rows)
     for step in range(int(round(sim.settle_s / dt))):
         q, dq = model.positions(), model.velocities()
-        apply_forces(q, dq, zero)
+        update(q, dq, zero)
+        set_commands(commands)
         if step % watch.every == 0:
             fault = watch.check(-sim.settle_s + step * dt, model, q, dq, forces.rotation,
                                 moving=False)
             if fault:
                 status, reason = STATUS_FAILED, f"while settling: {fault}"
                 break
-        world.step()
+        advance()
 
     q0 = model.positions().copy()
     rotation0 = kinematics.rotation_from_rotvec(model.frame_rotvec(q0))
     heading0 = float(kinematics.heading_deg(rotation0))
-    origin0 = model.frame_position_m(q0)
-    x0, y0 = float(origin0[0]), float(origin0[1])
+    x0, y0 = model.frame_xy_m(q0)
     start = kinematics.start_frame_rotation(heading0)
-    (rx0, rx1), (ry0, ry1) = start[:2, 0], start[:2, 1]
+    (rx0, rx1), (ry0, ry1) = start[:2, 0].tolist(), start[:2, 1].tolist()
     limit_s = time_limit_s
     max_steps = int(math.ceil(limit_s / dt)) if status != STATUS_FAILED else -1
     every = max(1, int(round(1.0 / (sim.output_rate_hz * dt))))
@@ -206,10 +201,9 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
         reason = f"time limit {limit_s:g} s reached"
     progress_every = max(1, int(round(1.0 / dt)))
     heading = 0.0
-    get_positions, get_velocities = model.positions, model.velocities
-    frame_position = model.frame_position_m
+    get_positions, get_velocities = model.skeleton.getPositions, model.skeleton.getVelocities
+    frame_xy = model.frame_xy_m
     command, observe, done_ = task.command, task.observe, task.done
-    world_step = world.step
     check_every, rows_every = watch.every, every
     wall_start = time.perf_counter()
     step = 0
@@ -217,11 +211,12 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
         t = step * dt
         q = get_positions()
         dq = get_velocities()
-        origin = frame_position(q)
-        dx, dy = origin[0] - x0, origin[1] - y0
+        x, y = frame_xy(q)
+        dx, dy = x - x0, y - y0
         x_s, y_s = dx * rx0 + dy * rx1, dx * ry0 + dy * ry1
         omega_cmd = command(t, x_s, y_s, heading)
-        heading = (apply_forces(q, dq, omega_cmd) - heading0 + 180.0) % 360.0 - 180.0
+        heading = (update(q, dq, omega_cmd) - heading0 + 180.0) % 360.0 - 180.0
+        set_commands(commands)
         observe(x_s, y_s, heading)
         done = done_()
         last = done or step == max_steps
@@ -234,7 +229,7 @@ def drive_task(vehicle: VehicleParams, ground, sim: SimParams, task, speed_m_s: 
         if last:
             rows.add(t, q, dq, omega_cmd, motor, task.theta)
             break
-        world_step()
+        advance()
         if step % rows_every == 0:  # the state at t, what was commanded and the motors gave
             rows.add(t, q, dq, omega_cmd, motor, task.theta)
         if progress is not None and step % progress_every == 0:

@@ -36,6 +36,7 @@ def sprocket_name(i: int) -> str:
 # Only the accessors below index into them.
 _ROTATION = slice(0, 3)
 _TRANSLATION = slice(3, 6)
+_X, _Y = _TRANSLATION.start, _TRANSLATION.start + 1
 _SPROCKETS = 6
 
 
@@ -56,6 +57,26 @@ class FrtvModel:
     buoyancy_centre_body_m: np.ndarray
     static_sinkage_m: float
     sprocket_inertia_kg_m2: float  # of each sprocket about its axis (what its motor drives)
+    dt_s: float
+
+    def stepper(self):
+        """A function advancing the vehicle by one time step from the generalised forces set
+        (``skeleton.setCommands``): DART's forward dynamics of the skeleton, then its
+        semi-implicit Euler step of velocities and positions. That is what ``World.step`` does
+        for a skeleton that no constraint acts on, as here (the ground is a force element, the
+        model has no shapes to collide and no joint limits), without the world's collision,
+        constraint and sleeping passes, which cost a fifth of its time. The commands stay set.
+        """
+        dynamics = self.skeleton.computeForwardDynamics
+        velocities = self.skeleton.integrateVelocities
+        positions = self.skeleton.integratePositions
+        dt = self.dt_s
+
+        def step() -> None:
+            dynamics()
+            velocities(dt)
+            positions(dt)
+        return step
 
     @property
     def n_rows(self) -> int:
@@ -79,6 +100,11 @@ class FrtvModel:
     def frame_position_m(q: np.ndarray) -> np.ndarray:
         """Body origin (the vehicle centre on the track-ground plane) in the world (3,)."""
         return q[_TRANSLATION]
+
+    @staticmethod
+    def frame_xy_m(q: np.ndarray) -> tuple[float, float]:
+        """The body origin's x and y in the world, as floats (the loop's cheapest read)."""
+        return q.item(_X), q.item(_Y)
 
     @staticmethod
     def frame_angular_velocity_rad_s(dq: np.ndarray) -> np.ndarray:
@@ -180,7 +206,7 @@ def build_model(vehicle: VehicleParams, ground, dt_s: float) -> FrtvModel:
                      buoyancy_centre_body_m=np.array([0.0, vehicle.com_forward_m,
                                                       vehicle.buoyancy_centre_height_m]),
                      static_sinkage_m=sinkage,
-                     sprocket_inertia_kg_m2=sprocket_inertia_kg_m2(vehicle))
+                     sprocket_inertia_kg_m2=sprocket_inertia_kg_m2(vehicle), dt_s=dt_s)
 
 
 def place(model: FrtvModel, heading_deg: float) -> None:

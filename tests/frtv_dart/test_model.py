@@ -178,3 +178,23 @@ def test_compiled_step_forces_equal_the_numpy_assembly(limit_n_m):
         assert_allclose(forces.rotation, rotation, atol=1e-14)
         assert_allclose(heading, kinematics.heading_deg(rotation))
     assert (bound > 100) == (limit_n_m < 1000)
+
+
+def test_the_stepper_advances_the_skeleton_exactly_as_the_world_step_does():
+    # Both driven by the same law (the sprockets commanded apart, so the vehicle turns and
+    # every joint moves), from the same state: the states must agree to the last bit.
+    vehicle, ground = VehicleParams(), GroundParams()
+    runs = []
+    for use_world in (True, False):
+        model = build_model(vehicle, ground, 0.002)
+        place(model, 30.0)
+        forces = VehicleForces.of_model(model, vehicle, contact.TrackContact(vehicle, ground))
+        step = model.world.step if use_world else model.stepper()
+        omega = np.linspace(1.0, 3.0, model.n_rows)
+        for _ in range(800):
+            forces.update(model.positions(), model.velocities(), omega)
+            model.skeleton.setCommands(forces.commands)
+            step()
+        runs.append(np.r_[model.positions(), model.velocities()])
+    assert np.abs(runs[0][3:5]).max() > 0.5  # it drove
+    assert_allclose(runs[1], runs[0], rtol=0, atol=0)
