@@ -19,6 +19,7 @@ omega_i = V (1 - x_i kappa) / SR for any kappa, straight included.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -169,15 +170,16 @@ class Placed:
     def curvature_1_m(self) -> float:
         return self.sign / self.segment.radius_m if self.sign else 0.0
 
-    def progress(self, p: np.ndarray) -> float:
-        """How far along the segment the point is: metres (straight) or, for an arc, the
-        angle swept about its ideal centre from its start ray, in degrees."""
+    def progress(self, x: float, y: float) -> float:
+        """How far along the segment the point (x, y) is: metres (straight) or, for an arc,
+        the angle swept about its ideal centre from its start ray, in degrees. (Plain floats:
+        the drivers call it at their update rate.)"""
+        (sx, sy), h = self.start.tolist(), self.heading_rad
         if not self.sign:
-            return float((p - self.start) @ _forward(self.heading_rad))
-        r0 = self.start - self.centre
-        r = p - self.centre
-        cross = r0[0] * r[1] - r0[1] * r[0]
-        swept = math.atan2(cross, r0 @ r)  # counter-clockwise positive
+            return (x - sx) * math.sin(h) + (y - sy) * math.cos(h)
+        cx, cy = self.centre.tolist()
+        r0x, r0y, rx, ry = sx - cx, sy - cy, x - cx, y - cy
+        swept = math.atan2(r0x * ry - r0y * rx, r0x * rx + r0y * ry)  # counter-clockwise +
         return math.degrees(-self.sign * swept)
 
     def end_progress(self) -> float:
@@ -283,6 +285,10 @@ class RouteTask:
         distinct = np.r_[True, np.hypot(*np.diff(xy, axis=0).T) > 1e-9]
         self._walk = np.flatnonzero(distinct).tolist()
         self._path_x, self._path_y = xy[distinct, 0].tolist(), xy[distinct, 1].tolist()
+        # The pursuit's look-up of the route, as floats too.
+        self._s, self._xy = self.path.s_m.tolist(), xy.tolist()
+        self._curvature = self.path.curvature_1_m.tolist()
+        self._ramp_s, self._period_s = drive.ramp_s, drive.control_period_s - 1e-9
         self.current = 0
         self.segment = self.planned[0]  # as driven: re-laid from the vehicle for open loop
         self.starts: list[tuple[int, float, float, float, float]] = []
@@ -296,20 +302,20 @@ class RouteTask:
         self.finished = False
 
     # -------------------------------------------------------------------------- geometry
-    def _begin(self, index: int, t: float, p: np.ndarray, heading_deg: float) -> None:
+    def _begin(self, index: int, t: float, x: float, y: float, heading_deg: float) -> None:
         self.current = index
         planned = self.planned[index]
-        self.segment = (relay(planned, p, math.radians(heading_deg)) if self.open_loop
-                        else planned)
+        self.segment = (relay(planned, np.array([x, y]), math.radians(heading_deg))
+                        if self.open_loop else planned)
         laid = self.segment
         self.starts.append((index, t, float(laid.start[0]), float(laid.start[1]),
                             math.degrees(laid.heading_rad)))
         self._raw = None
 
-    def _progress(self, seg: Placed, p: np.ndarray) -> float:
+    def _progress(self, seg: Placed, x: float, y: float) -> float:
         """The segment's progress, an arc's swept angle unwrapped across +-180 deg (atan2
         alone could never reach the end of an arc of 180 deg or more)."""
-        raw = seg.progress(p)
+        raw = seg.progress(x, y)
         if not seg.sign:
             return raw
         if self._raw is None:
@@ -319,11 +325,11 @@ class RouteTask:
             self._raw = raw
         return self._unwrapped
 
-    def _project(self, p: np.ndarray) -> int:
-        """Index of the route point nearest ``p``, walked to from the last one (the vehicle
+    def _project(self, x: float, y: float) -> int:
+        """Index of the route point nearest (x, y), walked to from the last one (the vehicle
         moves along the route a few centimetres per update, and the distance to a route whose
         radii are metres has one minimum near it)."""
-        xs, ys, x, y = self._path_x, self._path_y, float(p[0]), float(p[1])
+        xs, ys = self._path_x, self._path_y
         k, last = self._nearest, len(xs) - 1
         best = (xs[k] - x) ** 2 + (ys[k] - y) ** 2
         for step in (1, -1):
@@ -346,45 +352,46 @@ class RouteTask:
                                                       self.use_alpha)
         return seg.sign / radius
 
-    def _pursuit(self, p: np.ndarray, heading_rad: float) -> tuple[float, float]:
+    def _pursuit(self, x: float, y: float, heading_rad: float) -> tuple[float, float]:
         """Pure pursuit's curvature, and the route's curvature at the vehicle."""
-        k = self._project(p)
-        s_target = self.path.s_m[k] + self.drive.lookahead_m
-        if s_target <= self.path.length_m:
-            j = int(np.searchsorted(self.path.s_m, s_target))
-            target = self.path.xy[min(j, len(self.path.s_m) - 1)]
+        k = self._project(x, y)
+        s, length = self._s, self._s[-1]
+        s_target = s[k] + self.drive.lookahead_m
+        if s_target <= length:  # the first route point at or past it
+            tx, ty = self._xy[min(bisect.bisect_left(s, s_target), len(s) - 1)]
         else:  # past the end: straight on along the last heading
-            target = self.path.xy[-1] + (s_target - self.path.length_m) * _forward(
-                self.path.heading_rad[-1])
-        d = target - p
-        x_l = d @ _right(heading_rad)
-        distance2 = d @ d
-        return (2.0 * x_l / distance2 if distance2 > 1e-9 else 0.0), self.path.curvature_1_m[k]
+            (tx, ty), last = self._xy[-1], float(self.path.heading_rad[-1])
+            tx, ty = (tx + (s_target - length) * math.sin(last),
+                      ty + (s_target - length) * math.cos(last))
+        dx, dy = tx - x, ty - y
+        x_l = dx * math.cos(heading_rad) - dy * math.sin(heading_rad)  # to the right
+        distance2 = dx * dx + dy * dy
+        return (2.0 * x_l / distance2 if distance2 > 1e-9 else 0.0), self._curvature[k]
 
     # -------------------------------------------------------------------------- loop
     def command(self, t: float, x: float, y: float, heading_deg: float) -> np.ndarray:
         if t >= self._next_update_s:
-            self._next_update_s = t + self.drive.control_period_s - 1e-9
-            self._update(t, np.array([x, y]), heading_deg)
-        if t >= self.drive.ramp_s:
+            self._next_update_s = t + self._period_s
+            self._update(t, x, y, heading_deg)
+        if t >= self._ramp_s:
             return self._speeds
-        return self._speeds * ramp_factor(t, self.drive.ramp_s)
+        return self._speeds * ramp_factor(t, self._ramp_s)
 
-    def _update(self, t: float, p: np.ndarray, heading_deg: float) -> None:
+    def _update(self, t: float, x: float, y: float, heading_deg: float) -> None:
         if not self.starts:
-            self._begin(0, t, p, heading_deg)
-        self.progress = self._progress(self.segment, p)
+            self._begin(0, t, x, y, heading_deg)
+        self.progress = self._progress(self.segment, x, y)
         while self.progress >= self.segment.end_progress():
             if self.current == len(self.planned) - 1:
                 self.finished = True
                 break
-            self._begin(self.current + 1, t, p, heading_deg)
-            self.progress = self._progress(self.segment, p)
+            self._begin(self.current + 1, t, x, y, heading_deg)
+            self.progress = self._progress(self.segment, x, y)
         self.theta = self.progress if self.segment.sign else 0.0
         if self.open_loop:
             curvature = self._feed_forward()
         else:
-            pursuit, on_route = self._pursuit(p, math.radians(heading_deg))
+            pursuit, on_route = self._pursuit(x, y, math.radians(heading_deg))
             curvature = pursuit if self.driver == "tracker" else (
                 self._feed_forward() + pursuit - on_route)
         self._speeds = row_speeds(self.vehicle, self.drive.speed_m_s, curvature)

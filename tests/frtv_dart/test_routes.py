@@ -140,7 +140,7 @@ def test_the_tracker_finds_the_nearest_route_point_across_every_joint(offset_m):
     path = task.path
     side = np.column_stack([np.cos(path.heading_rad), -np.sin(path.heading_rad)])
     for xy in (path.xy + offset_m * side)[::7]:
-        k = task._project(xy)
+        k = task._project(*xy.tolist())
         assert math.dist(path.xy[k], xy) <= np.hypot(*(path.xy - xy).T).min() + 1e-9
     assert path.s_m[k] == pytest.approx(path.length_m, abs=0.5)
 
