@@ -101,7 +101,9 @@ def _contact_kernel(points, rotation, origin, omega, velocity, belt_speed, point
         vy = velocity[1] + wz * ax - wx * az
         vz = velocity[2] + wx * ay - wy * ax
         s = min(depth / d_max, 1.0)
-        fn = k * depth ** n_exp + c_max * s * s * (3.0 - 2.0 * s) * (-vz)
+        # (the default Hertz-like exponent without a pow call: a tenth of the kernel's time)
+        spring = depth * math.sqrt(depth) if n_exp == 1.5 else depth ** n_exp
+        fn = k * spring + c_max * s * s * (3.0 - 2.0 * s) * (-vz)
         if fn <= 0.0:
             continue
         belt = belt_speed[i // points_per_row]
