@@ -2,7 +2,7 @@
 
 All contact points of all rows are evaluated at once. The ground is the plane z = 0 with
 normal +z. The slip velocity at a point is the velocity of the track material touching the
-ground there: the row body's velocity at that point minus the belt's velocity along the row.
+ground there: the row's velocity at that point minus the belt's velocity along the row.
 Friction opposes that slip in the ground plane, with the same law in every direction, so the
 element is isotropic by construction (unlike a friction pyramid fixed to world axes).
 """
@@ -171,7 +171,7 @@ class TrackContact:
         g = self.ground
         arm = self.points_body @ rotation.T
         z = origin_m[2] + arm[:, 2]
-        # Velocity of the row body at each point: v + omega x arm.
+        # Velocity of the row at each point: v + omega x arm.
         wx, wy, wz = omega_rad_s
         vx = velocity_m_s[0] + wy * arm[:, 2] - wz * arm[:, 1]
         vy = velocity_m_s[1] + wz * arm[:, 0] - wx * arm[:, 2]

@@ -73,7 +73,7 @@ def _assemble(rotation, params, omega_cmd, omega, wrench, traction, commands, mo
     sprocket_radius = params[_SR]
     _frame_forces(rotation, params, wrench, commands)
     # The belt's load on each sprocket, about its axis, is -SR x traction; as a generalised
-    # force of the joint its reaction falls on the row (welded to the frame), as it does.
+    # force of the joint its reaction falls on the frame that carries the row, as it does.
     gain, limit = params[_SERVO_GAIN], params[_MAX_TORQUE]
     bound = False
     for i in range(n_rows):

@@ -1,8 +1,9 @@
 """The FRTV as a DART multibody model.
 
-One free body for the rigidly joined device, frame and buoyancy module; four track-row
-bodies welded to it; four sprockets on torque-driven revolute joints, which
-``frtv_dart.forces`` servoes to the commanded angular velocity within the motor torque limit.
+One free body for the rigidly joined device, frame, buoyancy module and track rows (the rows
+lumped into it, or welded on as bodies of their own on request); four sprockets on
+torque-driven revolute joints, which ``frtv_dart.forces`` servoes to the commanded angular
+velocity within the motor torque limit.
 The ground is not a DART body: the contact force element (``frtv_dart.contact``) applies the
 track-ground forces, so DART's collision, friction pyramid and constraint solver have nothing
 to do.
@@ -146,43 +147,87 @@ def sprocket_position_body(vehicle: VehicleParams, i: int) -> np.ndarray:
                      vehicle.row_height_m - vehicle.sprocket_radius_m])
 
 
-def build_model(vehicle: VehicleParams, ground, dt_s: float) -> FrtvModel:
+def rigid_parts(vehicle: VehicleParams) -> list[tuple[str, float, np.ndarray, np.ndarray]]:
+    """The parts that move as one rigid body, each as (name, mass kg, centre of mass in the
+    body frame (3,), inertia about that centre in body axes (3, 3)): the device, frame and
+    buoyancy module ("frame"), then every track row ("row_i") on its contact patch.
+
+    The frame's own centre of mass is placed so that the whole vehicle's, sprockets included,
+    lies ``com_forward_m`` ahead of the patches' centre (the sprockets sit at the rows' rear).
+    """
+    sprockets_moment = sum(vehicle.sprocket_mass_kg * sprocket_position_body(vehicle, i)[1]
+                           for i in range(1, vehicle.n_rows + 1))
+    body_mass = vehicle.body_mass_kg
+    body_com_forward_m = (vehicle.com_forward_m * vehicle.total_mass_kg
+                          - sprockets_moment) / body_mass
+    parts = [("frame", body_mass, np.array([0.0, body_com_forward_m, vehicle.body_com_height_m]),
+              np.diag(_box_inertia(body_mass, vehicle.body_size_m)))]
+    row_size = (vehicle.track_width_m, vehicle.row_length_m, vehicle.row_height_m)
+    for i, offset in enumerate(vehicle.row_offsets_m, start=1):
+        parts.append((row_name(i), vehicle.row_mass_kg,
+                      np.array([offset, 0.0, 0.5 * vehicle.row_height_m]),
+                      np.diag(_box_inertia(vehicle.row_mass_kg, row_size))))
+    return parts
+
+
+def lumped(parts) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass, centre of mass and inertia about it (body axes) of rigidly joined parts given as
+    ``rigid_parts`` gives them: each part's inertia carried to the common centre of mass by the
+    parallel-axis theorem."""
+    mass = sum(m for _, m, _, _ in parts)
+    com = sum(m * c for _, m, c, _ in parts) / mass
+    inertia = np.zeros((3, 3))
+    for _, m, c, own in parts:
+        d = c - com
+        inertia += own + m * (d @ d * np.eye(3) - np.outer(d, d))
+    return mass, com, inertia
+
+
+def _set_inertia(body, mass_kg: float, com: np.ndarray, inertia: np.ndarray) -> None:
+    body.setMass(mass_kg)
+    body.setLocalCOM(com)
+    body.setMomentOfInertia(inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
+                            inertia[0, 2], inertia[1, 2])
+
+
+def build_model(vehicle: VehicleParams, ground, dt_s: float,
+                rows_as_bodies: bool = False) -> FrtvModel:
     """Build the DART world holding the vehicle at rest at its static sinkage (on any ground:
-    its ``static_sinkage_m``)."""
+    its ``static_sinkage_m``).
+
+    The track rows move rigidly with the frame, so by default they are lumped into its body
+    (their masses and inertias added to the frame's, ``lumped``), as simulators lump the links
+    of a fixed joint: DART's forward dynamics costs per body, and rows welded on as bodies of
+    their own would double the bodies for the same motion. ``rows_as_bodies`` builds them so
+    (``row_i`` on ``row_i_joint``), for inspection and for the test that both are one
+    dynamics.
+    """
     skeleton = dart.dynamics.Skeleton("frtv")
     joint_props = dart.dynamics.FreeJointProperties()
     joint_props.mName = "frame_joint"
     _, frame = skeleton.createFreeJointAndBodyNodePair(None, joint_props)
     frame.setName("frame")
-    body_mass = vehicle.body_mass_kg
-    frame.setMass(body_mass)
-    # The rows sit on the patches and the sprockets at their rear: the body's own centre of mass
-    # is placed so that the whole vehicle's lies com_forward_m ahead of the patches' centre.
-    sprockets_moment = sum(vehicle.sprocket_mass_kg * sprocket_position_body(vehicle, i)[1]
-                           for i in range(1, vehicle.n_rows + 1))
-    body_com_forward_m = (vehicle.com_forward_m * vehicle.total_mass_kg
-                          - sprockets_moment) / body_mass
-    frame.setLocalCOM(np.array([0.0, body_com_forward_m, vehicle.body_com_height_m]))
-    frame.setMomentOfInertia(*_box_inertia(body_mass, vehicle.body_size_m))
+    parts = rigid_parts(vehicle)
+    _set_inertia(frame, *lumped(parts[:1] if rows_as_bodies else parts))
 
     # Positive sprocket speed drives the vehicle forward (+y): the wheel spins about -x.
     axis = np.array([-1.0, 0.0, 0.0])
-    row_size = (vehicle.track_width_m, vehicle.row_length_m, vehicle.row_height_m)
     sprockets = []
-    for i, offset in enumerate(vehicle.row_offsets_m, start=1):
-        weld, row = skeleton.createWeldJointAndBodyNodePair(frame)
-        weld.setName(f"{row_name(i)}_joint")
-        weld.setTransformFromParentBodyNode(_translation([offset, 0.0, 0.5 * vehicle.row_height_m]))
-        row.setName(row_name(i))
-        row.setMass(vehicle.row_mass_kg)
-        row.setMomentOfInertia(*_box_inertia(vehicle.row_mass_kg, row_size))
-
+    for i, (name, mass_kg, centre_m, inertia) in enumerate(parts[1:], start=1):
+        parent, origin = frame, np.zeros(3)
+        if rows_as_bodies:  # the row's body frame at its centre of mass
+            weld, parent = skeleton.createWeldJointAndBodyNodePair(frame)
+            weld.setName(f"{name}_joint")
+            weld.setTransformFromParentBodyNode(_translation(centre_m))
+            parent.setName(name)
+            _set_inertia(parent, mass_kg, np.zeros(3), inertia)
+            origin = centre_m
         revolute_props = dart.dynamics.RevoluteJointProperties()
         revolute_props.mName = f"{sprocket_name(i)}_joint"
         revolute_props.mAxis = axis
-        centre = sprocket_position_body(vehicle, i) - np.array([offset, 0.0, 0.5 * vehicle.row_height_m])
-        revolute_props.mT_ParentBodyToJoint = _translation(centre)
-        joint, sprocket = skeleton.createRevoluteJointAndBodyNodePair(row, revolute_props)
+        revolute_props.mT_ParentBodyToJoint = _translation(
+            sprocket_position_body(vehicle, i) - origin)
+        joint, sprocket = skeleton.createRevoluteJointAndBodyNodePair(parent, revolute_props)
         sprocket.setName(sprocket_name(i))
         r = vehicle.sprocket_radius_m
         m = vehicle.sprocket_mass_kg

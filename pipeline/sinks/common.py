@@ -54,7 +54,7 @@ def row_boxes(config: dict) -> list[Box]:
 
 
 def row_origin_m(config: dict, i: int) -> tuple[float, float, float]:
-    """Origin of row i's frame in the vehicle frame (the row body's centre)."""
+    """Origin of row i's frame in the vehicle frame (the row's centre)."""
     v = config["vehicle"]
     return (float(v["row_offsets_m"][i - 1]), 0.0, 0.5 * v["row_height_m"])
 

@@ -10,18 +10,54 @@ from frtv_dart.params import GroundParams, SimParams, VehicleParams
 from frtv_dart.vehicle import GRAVITY_M_S2, build_model, place
 
 
-def test_every_body_and_joint_is_named_and_found_by_name():
+@pytest.mark.parametrize("rows_as_bodies", [False, True])
+def test_every_body_and_joint_is_named_and_found_by_name(rows_as_bodies):
     for offsets in ([-2.1, -1.1, 1.1, 2.1], [-1.6, 1.6]):
         vehicle = VehicleParams(row_offsets_m=offsets)
-        model = build_model(vehicle, GroundParams(), 0.005)
+        model = build_model(vehicle, GroundParams(), 0.005, rows_as_bodies=rows_as_bodies)
         sk = model.skeleton
         rows = range(1, len(offsets) + 1)
         names = {sk.getBodyNode(i).getName() for i in range(sk.getNumBodyNodes())}
-        assert names == {"frame"} | {f"row_{i}" for i in rows} | {f"sprocket_{i}" for i in rows}
         joints = {sk.getJoint(i).getName() for i in range(sk.getNumJoints())}
-        assert joints == {"frame_joint"} | {f"row_{i}_joint" for i in rows} | {
+        row_bodies = {f"row_{i}" for i in rows} if rows_as_bodies else set()
+        assert names == {"frame"} | row_bodies | {f"sprocket_{i}" for i in rows}
+        assert joints == {"frame_joint"} | {f"{b}_joint" for b in row_bodies} | {
             f"sprocket_{i}_joint" for i in rows}
         assert model.n_rows == len(offsets)
+        assert sk.getNumDofs() == 6 + len(offsets)
+
+
+def test_the_rows_lumped_into_the_frame_are_the_same_dynamics_as_rows_welded_to_it():
+    # Same mass matrix and bias forces in every state (the lumped inertia is the welded
+    # parts' by the parallel-axis theorem), asymmetric rows and a centre of mass off the
+    # patches included; and a drive from the same state ends in the same state.
+    vehicle = VehicleParams(row_offsets_m=[-2.4, -1.0, 0.7, 2.1], com_forward_m=0.3)
+    ground = GroundParams()
+    lumped, welded = (build_model(vehicle, ground, 0.002, rows_as_bodies=b) for b in (False, True))
+    assert lumped.skeleton.getNumBodyNodes() < welded.skeleton.getNumBodyNodes()
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q, dq = rng.normal(size=10), rng.normal(size=10)
+        for model in (lumped, welded):
+            model.skeleton.setPositions(q)
+            model.skeleton.setVelocities(dq)
+        assert_allclose(lumped.skeleton.getMassMatrix(), welded.skeleton.getMassMatrix(),
+                        rtol=1e-12, atol=1e-8)
+        assert_allclose(lumped.skeleton.getCoriolisAndGravityForces(),
+                        welded.skeleton.getCoriolisAndGravityForces(), rtol=1e-12, atol=1e-7)
+        assert_allclose(lumped.skeleton.getCOM(), welded.skeleton.getCOM(), atol=1e-12)
+    states = []
+    for model in (lumped, welded):
+        place(model, 20.0)
+        forces = VehicleForces.of_model(model, vehicle, contact.TrackContact(vehicle, ground))
+        step = model.stepper()
+        for _ in range(1500):
+            forces.update(model.positions(), model.velocities(), np.linspace(1.0, 3.0, 4))
+            model.skeleton.setCommands(forces.commands)
+            step()
+        states.append(np.r_[model.positions(), model.velocities()])
+    assert np.abs(states[0][3:5]).max() > 1.0  # it drove and turned
+    assert_allclose(states[0], states[1], rtol=0, atol=1e-9)
 
 
 def test_inertia_is_that_of_the_full_mass_and_the_centre_of_mass_is_where_set():
