@@ -1,7 +1,7 @@
 """Benchmark of the model and the pipeline: whole processes, medians, ratios within one run.
 
     python benchmarks/bench.py [--repeats 5] [--routes] [--large] [--turn-only]
-                               [--out outputs/bench.json]
+                               [--only PART ...] [--out outputs/bench.json]
 
 Every figure is the median of ``--repeats`` whole processes; variants that are compared take
 turns (round robin), so that a slow spell of a shared host falls on all of them, and ratios are
@@ -184,6 +184,9 @@ def bench_large(work: Path) -> dict:
     return out
 
 
+PARTS = ("turn", "sweeps", "study", "routes", "large")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -194,8 +197,13 @@ def main() -> None:
                         help="the lawnmower route per driver, and study=routes once")
     parser.add_argument("--turn-only", action="store_true",
                         help="only the turn (logging on and off, half step): a quick check")
+    parser.add_argument("--only", action="append", choices=PARTS,
+                        help="measure only this part (repeatable), e.g. to measure it again")
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "bench.json")
     args = parser.parse_args()
+    parts = args.only or (["turn"] if args.turn_only else
+                          ["turn", "sweeps"] + ["study"] * (not args.skip_study)
+                          + ["routes"] * args.routes + ["large"] * args.large)
     results = {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "repeats": args.repeats}
     args.out.parent.mkdir(parents=True, exist_ok=True)
 
@@ -206,17 +214,14 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory(prefix="frtv-bench-") as tmp:
         work = Path(tmp)
-        record("turn", bench_turn(work, args.repeats))
-        if args.turn_only:
-            print(f"-> {args.out}")
-            return
-        record("sweeps", bench_sweeps(work, max(1, args.repeats // 2)))
-        if not args.skip_study:
-            record("study", bench_study(work, args.study_repeats))
-        if args.routes:
-            record("routes", bench_routes(work, max(1, args.repeats // 2)))
-        if args.large:
-            record("large", bench_large(work))
+        measure = {"turn": lambda: bench_turn(work, args.repeats),
+                   "sweeps": lambda: bench_sweeps(work, max(1, args.repeats // 2)),
+                   "study": lambda: bench_study(work, args.study_repeats),
+                   "routes": lambda: bench_routes(work, max(1, args.repeats // 2)),
+                   "large": lambda: bench_large(work)}
+        for part in PARTS:
+            if part in parts:
+                record(part, measure[part]())
     print(f"-> {args.out}")
 
 
