@@ -18,6 +18,6 @@ aim_error_pct: 0.5
 # the error at 180 deg is 1.6 % at R = 30 m; refined, 0.06 %).
 refine_b: true
 alpha_passes: 3
-# Its 81 runs (27 per ground) go through the joblib launcher, on every core: 152 s on 2 cores
+# Its 81 runs (27 per ground) go through the joblib launcher, on every core: 132-154 s on 2 cores
 # (a command's hydra/launcher=... wins).
 launcher: joblib
