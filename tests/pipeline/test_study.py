@@ -115,3 +115,15 @@ def test_the_source_study_on_a_soil_reports_it_as_that_soil(tmp_path):
     assert "ran on the soil `clay`" in md and "are on the soil `clay`, not on the hard" in md
     assert "stiction speed** v_s" not in md  # the hard ground's calibration
     assert "study: done" in proc.stdout
+
+
+def test_a_soils_study_without_transfers_reports_no_transfer_matrix(tmp_path):
+    proc = study(tmp_path, "study=soils", "study.grounds=[hard,ooze]", "study.transfer=false",
+                 "log=off")
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
+    assert not (runs["role"] == "transfer").any()
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "## Soils" in md and "each with its own a, b and α. At θ" in md
+    assert "nan" not in md.split("## Soils")[1].split("##")[0]
+    assert "Table S2" not in md and not (tmp_path / "report" / "figures" / "figS3_transfer.png").exists()
+    assert "RuntimeWarning" not in proc.stderr

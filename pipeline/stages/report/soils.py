@@ -112,24 +112,30 @@ def soils_section(study: Study, samples: pd.DataFrame, theta: float, folder: Pat
     """The section, its figures written into ``folder``."""
     from .document import figures_section
     matrix = transfer_matrix(samples, theta)
-    figures = [(fig_errors(study, samples, folder / "figS1_soils_error.png"),
-                folder / "figS1_soils_error.png"),
-               (fig_rows(study, folder / "figS2_soils_rows.png"), folder / "figS2_soils_rows.png"),
-               (fig_transfer(matrix, theta, folder / "figS3_transfer.png"),
-                folder / "figS3_transfer.png")]
     diagonal = np.diag(matrix.to_numpy(dtype=float))
     off = matrix.to_numpy(dtype=float)[~np.eye(len(matrix), dtype=bool)]
+    off = off[np.isfinite(off)]  # none when the study did not transfer (study.transfer=false)
+    figures = [(fig_errors(study, samples, folder / "figS1_soils_error.png"),
+                folder / "figS1_soils_error.png"),
+               (fig_rows(study, folder / "figS2_soils_rows.png"), folder / "figS2_soils_rows.png")]
+    if len(off):  # the transfer matrix only where coefficients were moved
+        figures.append((fig_transfer(matrix, theta, folder / "figS3_transfer.png"),
+                        folder / "figS3_transfer.png"))
+    own = (f"At θ = {theta:g}° a ground's own coefficients leave at most "
+           f"{np.nanmax(diagonal):.2f} %" if np.isfinite(diagonal).any() else "")
+    moved = (f"; coefficients moved to another ground leave {off.min():.2f}–{off.max():.2f} %"
+             if len(off) else "")
     lines = ["## Soils", "",
              f"The study on {len(study.grounds)} grounds ({', '.join(study.grounds)}), each with "
-             "its own a, b and α, and each ground's coefficients driven on every other ground. "
-             f"At θ = {theta:g}° a ground's own coefficients leave at most "
-             f"{np.nanmax(diagonal):.2f} %; coefficients moved to another ground leave "
-             f"{np.nanmin(off):.2f}–{np.nanmax(off):.2f} %." if len(off) else "", ""]
+             "its own a, b and α" + (", and each ground's coefficients driven on every other "
+                                     "ground. " if len(off) else ". ") + own + moved
+             + ("." if own else ""), ""]
     lines += table(ground_table(study, samples, theta),
                    f"Table S1 — each ground at θ = {theta:g}°: the largest error over the radii, "
                    "the rows' mean sinkage and slip in the second half of the basic runs.",
                    default=".3f")
-    frame = matrix.reset_index().rename(columns={"fitted on": "fitted on \\ driven on"})
-    lines += table(frame, f"Table S2 — the transfer matrix: largest error at θ = {theta:g}° "
-                          "over the radii (% of R).", default=".3f")
+    if len(off):
+        frame = matrix.reset_index().rename(columns={"fitted on": "fitted on \\ driven on"})
+        lines += table(frame, f"Table S2 — the transfer matrix: largest error at θ = {theta:g}° "
+                              "over the radii (% of R).", default=".3f")
     return lines + figures_section(figures, out_dir)[2:]
