@@ -1,10 +1,10 @@
 """The FRTV as a DART multibody model.
 
-One free body for the rigidly joined device, frame, buoyancy module and track rows (the rows
-lumped into it, or welded on as bodies of their own on request); four sprockets on
-torque-driven revolute joints, which ``frtv_dart.forces`` servoes to the commanded angular
-velocity within the motor torque limit.
-The ground is not a DART body: the contact force element (``frtv_dart.contact``) applies the
+The skeleton DART loads from the vehicle's URDF (``frtv_dart.description``): one free body for
+the rigidly joined device, frame, buoyancy module and track rows (the rows lumped into it, or
+on fixed joints of their own on request); four sprockets on torque-driven revolute joints,
+which ``frtv_dart.forces`` servoes to the commanded angular velocity within the motor torque
+limit. The ground is not a DART body: the contact force element (``frtv_dart.contact``) applies the
 track-ground forces, so DART's collision, friction pyramid and constraint solver have nothing
 to do.
 """
@@ -17,19 +17,10 @@ from dataclasses import dataclass
 import dartpy as dart
 import numpy as np
 
+from frtv_dart.description import FRAME, sprocket_inertia_kg_m2, sprocket_name, vehicle_urdf
 from frtv_dart.params import VehicleParams
 
 GRAVITY_M_S2 = 9.81
-
-
-def row_name(i: int) -> str:
-    """Name of row i (1 = leftmost)."""
-    return f"row_{i}"
-
-
-def sprocket_name(i: int) -> str:
-    """Name of the sprocket of row i."""
-    return f"sprocket_{i}"
 
 
 # The frame's free joint comes first in the skeleton's generalised coordinates: rotation
@@ -123,121 +114,29 @@ class FrtvModel:
         return dq[_SPROCKETS:]
 
 
-def _box_inertia(mass_kg: float, size_m) -> tuple[float, float, float]:
-    sx, sy, sz = size_m
-    return (mass_kg * (sy * sy + sz * sz) / 12.0, mass_kg * (sx * sx + sz * sz) / 12.0,
-            mass_kg * (sx * sx + sy * sy) / 12.0)
-
-
-def _translation(xyz) -> dart.math.Isometry3:
-    transform = dart.math.Isometry3()
-    transform.set_translation(np.asarray(xyz, dtype=float))
-    return transform
-
-
-def sprocket_inertia_kg_m2(vehicle: VehicleParams) -> float:
-    """Moment of inertia of a sprocket (a disc of SR) about its axis."""
-    return 0.5 * vehicle.sprocket_mass_kg * vehicle.sprocket_radius_m ** 2
-
-
-def sprocket_position_body(vehicle: VehicleParams, i: int) -> np.ndarray:
-    """Sprocket centre of row i (1-based) in the body frame: at the rear, raised by SR."""
-    return np.array([vehicle.row_offsets_m[i - 1],
-                     -0.5 * vehicle.row_length_m + vehicle.sprocket_radius_m,
-                     vehicle.row_height_m - vehicle.sprocket_radius_m])
-
-
-def rigid_parts(vehicle: VehicleParams) -> list[tuple[str, float, np.ndarray, np.ndarray]]:
-    """The parts that move as one rigid body, each as (name, mass kg, centre of mass in the
-    body frame (3,), inertia about that centre in body axes (3, 3)): the device, frame and
-    buoyancy module ("frame"), then every track row ("row_i") on its contact patch.
-
-    The frame's own centre of mass is placed so that the whole vehicle's, sprockets included,
-    lies ``com_forward_m`` ahead of the patches' centre (the sprockets sit at the rows' rear).
-    """
-    sprockets_moment = sum(vehicle.sprocket_mass_kg * sprocket_position_body(vehicle, i)[1]
-                           for i in range(1, vehicle.n_rows + 1))
-    body_mass = vehicle.body_mass_kg
-    body_com_forward_m = (vehicle.com_forward_m * vehicle.total_mass_kg
-                          - sprockets_moment) / body_mass
-    parts = [("frame", body_mass, np.array([0.0, body_com_forward_m, vehicle.body_com_height_m]),
-              np.diag(_box_inertia(body_mass, vehicle.body_size_m)))]
-    row_size = (vehicle.track_width_m, vehicle.row_length_m, vehicle.row_height_m)
-    for i, offset in enumerate(vehicle.row_offsets_m, start=1):
-        parts.append((row_name(i), vehicle.row_mass_kg,
-                      np.array([offset, 0.0, 0.5 * vehicle.row_height_m]),
-                      np.diag(_box_inertia(vehicle.row_mass_kg, row_size))))
-    return parts
-
-
-def lumped(parts) -> tuple[float, np.ndarray, np.ndarray]:
-    """Mass, centre of mass and inertia about it (body axes) of rigidly joined parts given as
-    ``rigid_parts`` gives them: each part's inertia carried to the common centre of mass by the
-    parallel-axis theorem."""
-    mass = sum(m for _, m, _, _ in parts)
-    com = sum(m * c for _, m, c, _ in parts) / mass
-    inertia = np.zeros((3, 3))
-    for _, m, c, own in parts:
-        d = c - com
-        inertia += own + m * (d @ d * np.eye(3) - np.outer(d, d))
-    return mass, com, inertia
-
-
-def _set_inertia(body, mass_kg: float, com: np.ndarray, inertia: np.ndarray) -> None:
-    body.setMass(mass_kg)
-    body.setLocalCOM(com)
-    body.setMomentOfInertia(inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
-                            inertia[0, 2], inertia[1, 2])
-
-
 def build_model(vehicle: VehicleParams, ground, dt_s: float,
                 rows_as_bodies: bool = False) -> FrtvModel:
     """Build the DART world holding the vehicle at rest at its static sinkage (on any ground:
-    its ``static_sinkage_m``).
-
-    The track rows move rigidly with the frame, so by default they are lumped into its body
-    (their masses and inertias added to the frame's, ``lumped``), as simulators lump the links
-    of a fixed joint: DART's forward dynamics costs per body, and rows welded on as bodies of
-    their own would double the bodies for the same motion. ``rows_as_bodies`` builds them so
-    (``row_i`` on ``row_i_joint``), for inspection and for the test that both are one
-    dynamics.
-    """
-    skeleton = dart.dynamics.Skeleton("frtv")
-    joint_props = dart.dynamics.FreeJointProperties()
-    joint_props.mName = "frame_joint"
-    _, frame = skeleton.createFreeJointAndBodyNodePair(None, joint_props)
-    frame.setName("frame")
-    parts = rigid_parts(vehicle)
-    _set_inertia(frame, *lumped(parts[:1] if rows_as_bodies else parts))
-
-    # Positive sprocket speed drives the vehicle forward (+y): the wheel spins about -x.
-    axis = np.array([-1.0, 0.0, 0.0])
+    its ``static_sinkage_m``): the skeleton is the one DART loads from the vehicle's URDF
+    (``frtv_dart.description.vehicle_urdf``, rows lumped into the frame unless
+    ``rows_as_bodies``)."""
+    loader = dart.utils.DartLoader()  # its root joint: a free joint (FLOATING)
+    skeleton = loader.parseSkeletonString(vehicle_urdf(vehicle, rows_as_bodies), "")
+    if skeleton is None or not math.isclose(skeleton.getMass(), vehicle.total_mass_kg,
+                                            rel_tol=1e-9):
+        raise RuntimeError("DART did not load the vehicle's URDF whole (see its messages)")
+    skeleton.getRootJoint().setName("frame_joint")
+    frame = skeleton.getBodyNode(FRAME)
     sprockets = []
-    for i, (name, mass_kg, centre_m, inertia) in enumerate(parts[1:], start=1):
-        parent, origin = frame, np.zeros(3)
-        if rows_as_bodies:  # the row's body frame at its centre of mass
-            weld, parent = skeleton.createWeldJointAndBodyNodePair(frame)
-            weld.setName(f"{name}_joint")
-            weld.setTransformFromParentBodyNode(_translation(centre_m))
-            parent.setName(name)
-            _set_inertia(parent, mass_kg, np.zeros(3), inertia)
-            origin = centre_m
-        revolute_props = dart.dynamics.RevoluteJointProperties()
-        revolute_props.mName = f"{sprocket_name(i)}_joint"
-        revolute_props.mAxis = axis
-        revolute_props.mT_ParentBodyToJoint = _translation(
-            sprocket_position_body(vehicle, i) - origin)
-        joint, sprocket = skeleton.createRevoluteJointAndBodyNodePair(parent, revolute_props)
-        sprocket.setName(sprocket_name(i))
-        r = vehicle.sprocket_radius_m
-        m = vehicle.sprocket_mass_kg
-        sprocket.setMass(m)
-        sprocket.setMomentOfInertia(sprocket_inertia_kg_m2(vehicle), 0.25 * m * r * r,
-                                    0.25 * m * r * r)
-        # Its generalised force is the motor's torque plus the belt's load (forces.py); the
-        # torque limit is the motor's, applied there, not a bound on that sum.
+    for i in range(1, vehicle.n_rows + 1):
+        joint = skeleton.getJoint(f"{sprocket_name(i)}_joint")
+        # Its generalised force is the motor's torque plus the belt's load (forces.py).
         joint.setActuatorType(dart.dynamics.ActuatorType.FORCE)
+        if joint.getIndexInSkeleton(0) != _SPROCKETS + i - 1:  # what the accessors read
+            raise RuntimeError(f"{joint.getName()} is not the skeleton's coordinate "
+                               f"{_SPROCKETS + i - 1}")
         sprockets.append(joint)
+    axis = np.array([-1.0, 0.0, 0.0])  # positive sprocket speed drives forward (+y)
 
     world = dart.simulation.World()
     world.setGravity(np.array([0.0, 0.0, -GRAVITY_M_S2]))

@@ -1,4 +1,5 @@
-"""What every sink logs the same way: which rows, the vehicle's boxes, the paths.
+"""What every sink logs the same way: which rows, the vehicle's boxes (the shapes of its URDF,
+the description DART loads), the paths.
 
 Frames: "world" is the run's start frame (origin at the start, +x right of the initial
 heading, +y along it, +z up); "vehicle" is the body frame (origin at the plan centre on the
@@ -12,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from frtv_dart import metrics, routes
+from frtv_dart import description, metrics, routes
+from frtv_dart.params import VehicleParams
 from frtv_dart.record import RunRecord, rows_at_rate
 
 WORLD = "world"
@@ -39,24 +41,35 @@ def log_rows(trajectory: pd.DataFrame, rate_hz: float | None) -> pd.DataFrame:
     return rows_at_rate(trajectory, rate_hz)
 
 
+URDF_NAME = "frtv.urdf"  # the description as both recordings carry it
+
+
+def vehicle_urdf(config: dict) -> str:
+    """The run's vehicle description (``frtv_dart.description``), the URDF DART loaded."""
+    return description.vehicle_urdf(VehicleParams(**config["vehicle"]))
+
+
+def vehicle_visuals(config: dict) -> dict[str, description.Visual]:
+    """The shapes of the vehicle's description (the URDF DART loads), by name."""
+    return {v.name: v for v in description.visuals(vehicle_urdf(config))}
+
+
 def body_box(config: dict) -> Box:
     """The device + frame + buoyancy module, sitting on the rows."""
-    v = config["vehicle"]
-    sx, sy, sz = v["body_size_m"]
-    return Box("body", (0.0, 0.0, v["row_height_m"] + 0.5 * sz), (sx, sy, sz))
+    body = vehicle_visuals(config)["body"]
+    return Box("body", body.centre_m, body.size_m)
 
 
 def row_boxes(config: dict) -> list[Box]:
     """Rows 1-4 (left to right), each centred on its own frame (see ``row_origin_m``)."""
-    v = config["vehicle"]
-    return [Box(f"row_{i}", (0.0, 0.0, 0.0), (v["track_width_m"], v["row_length_m"], v["row_height_m"]))
-            for i in range(1, len(v["row_offsets_m"]) + 1)]
+    shapes = vehicle_visuals(config)
+    return [Box(f"row_{i}", (0.0, 0.0, 0.0), shapes[f"row_{i}"].size_m)
+            for i in range(1, n_rows(config) + 1)]
 
 
 def row_origin_m(config: dict, i: int) -> tuple[float, float, float]:
     """Origin of row i's frame in the vehicle frame (the row's centre)."""
-    v = config["vehicle"]
-    return (float(v["row_offsets_m"][i - 1]), 0.0, 0.5 * v["row_height_m"])
+    return vehicle_visuals(config)[f"row_{i}"].centre_m
 
 
 def ideal_path_m(config: dict, n: int = 200) -> np.ndarray:

@@ -113,6 +113,10 @@ def write_mcap(record: RunRecord, stream: typing.BinaryIO,
         writer.add_message(channels[topic], log_time=time_ns, data=data, publish_time=time_ns)
         counts[topic] += 1
     writer.add_metadata(CONFIG_METADATA, config_metadata(record))
+    # The vehicle's description, for Foxglove's URDF layer (or any URDF tool).
+    writer.add_attachment(create_time=t0, log_time=t0, name=common.URDF_NAME,
+                          media_type="application/xml",
+                          data=common.vehicle_urdf(record.config).encode())
     writer.add_metadata(RUN_METADATA, {
         "run_id": context.run_id, "folder": context.folder, "name": context.name,
         "sim.start_unix_ns": str(t0), "sim.time_field": SIM_TIME_FIELD,

@@ -23,6 +23,7 @@ from pipeline.sinks import common
 from pipeline.sinks.base import RunContext
 
 APPLICATION_ID = "frtv-dart"
+URDF_ENTITY = f"description/{common.URDF_NAME}"
 TIMELINE = "sim_time"
 
 HEADING_PLOT = f"{common.PLOTS}/heading_deg"
@@ -98,6 +99,8 @@ def _log_static(rec: rr.RecordingStream, record: RunRecord, error: common.ErrorS
     config = record.config
     # The start frame is x right, y forward, z up; tells the 3D view which way is up.
     rec.log(common.WORLD, rr.ViewCoordinates.RFU, static=True)
+    # The vehicle's description, whose shapes the boxes below are.
+    rec.log(URDF_ENTITY, rr.TextDocument(common.vehicle_urdf(config)), static=True)
     body = common.body_box(config)
     rec.log(common.VEHICLE, rr.Boxes3D(centers=[body.centre_m], sizes=[body.size_m],
                                        colors=[(200, 200, 200, 120)], fill_mode="solid",

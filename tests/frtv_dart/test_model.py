@@ -1,10 +1,11 @@
 """The DART model: named parts, masses, buoyancy, the centre of mass and the contact law."""
 
+import dartpy as dart
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from frtv_dart import contact, kinematics
+from frtv_dart import contact, description, kinematics
 from frtv_dart.forces import VehicleForces
 from frtv_dart.params import GroundParams, SimParams, VehicleParams
 from frtv_dart.vehicle import GRAVITY_M_S2, build_model, place
@@ -234,3 +235,36 @@ def test_the_stepper_advances_the_skeleton_exactly_as_the_world_step_does():
         runs.append(np.r_[model.positions(), model.velocities()])
     assert np.abs(runs[0][3:5]).max() > 0.5  # it drove
     assert_allclose(runs[1], runs[0], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("rows_as_bodies", [False, True])
+def test_the_urdf_places_every_shape_where_the_parameters_put_it(rows_as_bodies):
+    vehicle = VehicleParams(row_offsets_m=[-2.4, -1.0, 0.7, 2.1])
+    shapes = {v.name: v for v in description.visuals(
+        description.vehicle_urdf(vehicle, rows_as_bodies))}
+    assert set(shapes) == {"body"} | {f"row_{i}" for i in range(1, 5)} | {
+        f"sprocket_{i}" for i in range(1, 5)}
+    assert shapes["body"].size_m == tuple(vehicle.body_size_m)
+    assert shapes["body"].centre_m[2] - 0.5 * vehicle.body_size_m[2] == vehicle.row_height_m
+    for i, offset in enumerate(vehicle.row_offsets_m, start=1):
+        row, sprocket = shapes[f"row_{i}"], shapes[f"sprocket_{i}"]
+        assert row.shape == "box" and row.centre_m == pytest.approx(
+            (offset, 0.0, 0.5 * vehicle.row_height_m))
+        assert row.size_m == (vehicle.track_width_m, vehicle.row_length_m, vehicle.row_height_m)
+        assert sprocket.shape == "cylinder" and sprocket.size_m[0] == vehicle.sprocket_radius_m
+        assert sprocket.centre_m == pytest.approx(tuple(
+            description.sprocket_position_body(vehicle, i)))
+
+
+def test_dart_loads_the_urdf_with_the_parameters_masses_and_sprocket_axles():
+    vehicle = VehicleParams(row_offsets_m=[-1.6, 1.6], total_mass_kg=20000.0)
+    model = build_model(vehicle, GroundParams(), 0.005)
+    place(model, 0.0)
+    assert model.skeleton.getMass() == pytest.approx(20000.0, rel=1e-12)
+    for i, joint in enumerate(model.sprockets, start=1):
+        assert_allclose(joint.getAxis(), [-1.0, 0.0, 0.0])
+        assert joint.getActuatorType() == dart.dynamics.ActuatorType.FORCE
+        assert np.isinf(joint.getForceUpperLimit(0))  # the motor's limit is not DART's
+        centre = joint.getChildBodyNode().getWorldTransform().translation()
+        assert_allclose(centre - model.frame_position_m(model.positions()),
+                        description.sprocket_position_body(vehicle, i), atol=1e-12)

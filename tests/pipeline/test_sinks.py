@@ -16,6 +16,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from rerun.chunk import RrdReader
 
+from frtv_dart import description
 from frtv_dart.params import RunParams, SimParams
 from frtv_dart.simulate import simulate
 from frtv_dart.steering import BasicSteering
@@ -158,3 +159,30 @@ def test_the_foxglove_layout_names_only_what_the_recording_holds(mcap_bytes):
             for path in panel["paths"]:
                 topic, field = path["value"].rsplit(".", 1)
                 assert topic == "/plots/state" and field in fields, path["value"]
+
+
+def test_both_recordings_carry_the_urdf_dart_loaded_and_draw_its_shapes(tmp_path, mcap_bytes,
+                                                                        record):
+    urdf = description.vehicle_urdf(project_vehicle())
+    shapes = {v.name: v for v in description.visuals(urdf)}
+    attachments = {a.name: a for a in _reader(mcap_bytes).iter_attachments()}
+    assert attachments["frtv.urdf"].data.decode() == urdf
+    # Foxglove's boxes: the body in the vehicle frame, each row about its frame, which sits
+    # where the URDF puts the row.
+    [boxes] = [p for _, _, _, p in _reader(mcap_bytes).iter_decoded_messages(
+        topics=["/world/vehicle/boxes"])]
+    drawn = {e.id: e.cubes[0] for e in boxes.entities}
+    mounts = {c.topic: p for _, c, _, p in _reader(mcap_bytes).iter_decoded_messages(
+        topics=ROWS)}
+    for name, shape in shapes.items():
+        if shape.shape != "box":
+            continue
+        cube = drawn[name]
+        assert (cube.size.x, cube.size.y, cube.size.z) == pytest.approx(shape.size_m)
+        origin = (0.0, 0.0, 0.0) if name == "body" else tuple(
+            getattr(mounts[f"/world/vehicle/{name}"].translation, k) for k in "xyz")
+        centre = tuple(o + getattr(cube.pose.position, k) for o, k in zip(origin, "xyz"))
+        assert centre == pytest.approx(shape.centre_m)
+    chunks = _chunks(_rrd(record, tmp_path, "/runs/a"))
+    [text] = chunks["description/frtv.urdf"]
+    assert text.to_record_batch().column("TextDocument:text").to_pylist() == [[urdf]]

@@ -23,10 +23,10 @@ BASIC_TARGET_PP, BASIC_AIM_PP = 0.25, 0.1  # basic tables: ours within this of t
 A_TARGET_PCT = 10.0  # a(theta) within this of the source's Eq. 12 at 10-40 deg
 
 MODEL_TEXT = """\
-- **Bodies.** One free body for the rigidly joined device, frame, buoyancy module and track
-  rows (the rows lumped into it, the same dynamics as rows welded on at fewer bodies); one
-  sprocket per row on a revolute joint whose motor is an ideal velocity servo within a torque
-  limit. Total mass 25 t (the inertia is that of
+- **Bodies**, as DART loads them from the vehicle's URDF: one free body for the rigidly joined
+  device, frame, buoyancy module and track rows (the rows lumped into it, the same dynamics as
+  rows welded on at fewer bodies); one sprocket per row on a revolute joint whose motor is an
+  ideal velocity servo within a torque limit. Total mass 25 t (the inertia is that of
   25 t); buoyancy of 15 t × g acts at the centre of buoyancy, so the ground carries 10 t × g.
 - **Track rows as rigid contact patches** of `vehicle.track_contact_length_m` ×
   `vehicle.track_width_m`, sampled by `ground.points_along` × `ground.points_across` points.
