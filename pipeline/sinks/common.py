@@ -8,6 +8,8 @@ track-ground plane, +x right, +y forward, +z up). Entity paths and MCAP topics s
 
 from __future__ import annotations
 
+import functools
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +53,13 @@ def vehicle_urdf(config: dict) -> str:
 
 def vehicle_visuals(config: dict) -> dict[str, description.Visual]:
     """The shapes of the vehicle's description (the URDF DART loads), by name."""
-    return {v.name: v for v in description.visuals(vehicle_urdf(config))}
+    return _visuals(json.dumps(config["vehicle"], sort_keys=True))
+
+
+@functools.lru_cache(maxsize=8)  # a sink asks for them once per row; one vehicle per run
+def _visuals(vehicle_json: str) -> dict[str, description.Visual]:
+    urdf = description.vehicle_urdf(VehicleParams(**json.loads(vehicle_json)))
+    return {v.name: v for v in description.visuals(urdf)}
 
 
 def body_box(config: dict) -> Box:

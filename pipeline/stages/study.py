@@ -42,10 +42,11 @@ _OWN_KEYS = ("stage", "study", "steering", "run.radius_m", "run.speed_m_s", "fit
              "index.", "calibrate", "hydra.", "route", "drive.driver", "drive.speed_m_s",
              "drive.coefficients", "drive.use_alpha")
 # Of those, the ones a user may give expecting the study to follow, and where to say it.
-_DECIDED = {"run.radius_m": "study.radii_m", "run.speed_m_s": "study.speeds_m_s",
-            "drive.speed_m_s": "study.speeds_m_s", "drive.driver": "study.drivers",
-            "route": "study.routes", "drive.coefficients": "nothing (the study fits its own)",
-            "drive.use_alpha": "nothing (the study drives with and without alpha)"}
+_DECIDED = {"run.radius_m": "give study.radii_m instead",
+            "run.speed_m_s": "give study.speeds_m_s instead",
+            "drive.speed_m_s": "give study.speeds_m_s instead",
+            "drive.driver": "give study.drivers instead", "route": "give study.routes instead",
+            "drive.coefficients": "it fits its own", "drive.use_alpha": "it drives both ways"}
 
 
 @dataclass(frozen=True)
@@ -393,9 +394,8 @@ def prepare(cfg: DictConfig) -> StudyJob:
         for override in HydraConfig.get().overrides.task:
             key = override.lstrip("+~").split("=", 1)[0]
             if key in _DECIDED:
-                raise ConfigError(f"{key} is decided by the study; give {_DECIDED[key]} "
-                                  "instead, or choose a single run's stage (stage=simulate, "
-                                  "stage=route)")
+                raise ConfigError(f"{key} is decided by the study: {_DECIDED[key]}, or "
+                                  "choose a single run's stage (stage=simulate, stage=route)")
     settings = run_settings(cfg)  # the run settings every run of the study shares
     if cfg.steering.law != "basic":
         raise ConfigError("steering must be basic for a study (the study decides which runs "

@@ -84,8 +84,8 @@ def test_cli_refuses_a_bad_radius_in_one_line_and_writes_nothing(tmp_path: Path)
     (["stage=simulate", "run.radius_m=inf"], "run.radius_m must be in [1, 10000] m, got inf"),
     (["stage=simulate", "run.speed_m_s=nan"], "run.speed_m_s must be in (0, 5] m/s, got nan"),
     # What the study decides is not silently ignored: the user is told where to say it.
-    (["run.radius_m=45"], "run.radius_m is decided by the study; give study.radii_m"),
-    (["drive.driver=basic"], "drive.driver is decided by the study; give study.drivers"),
+    (["run.radius_m=45"], "run.radius_m is decided by the study: give study.radii_m instead"),
+    (["drive.driver=basic"], "drive.driver is decided by the study: give study.drivers instead"),
     # The study's sweeps take the command's batch size: checked before its first run.
     (["hydra.sweeper.max_batch_size=0"], "hydra.sweeper.max_batch_size must be null"),
 ])
