@@ -35,6 +35,11 @@ def sprocket_name(i: int) -> str:
     return f"sprocket_{i}"
 
 
+def joint_name(link: str) -> str:
+    """Name of the joint that carries a link (``frame_joint``, ``sprocket_1_joint``, ...)."""
+    return f"{link}_joint"
+
+
 def _box_inertia(mass_kg: float, size_m) -> tuple[float, float, float]:
     sx, sy, sz = size_m
     return (mass_kg * (sy * sy + sz * sz) / 12.0, mass_kg * (sx * sx + sz * sz) / 12.0,
@@ -139,7 +144,7 @@ def vehicle_urdf(vehicle: VehicleParams, rows_as_bodies: bool = False) -> str:
             row = ET.SubElement(robot, "link", name=name)
             _inertial(row, mass_kg, (0.0, 0.0, 0.0), inertia)
             _visual(row, name, (0.0, 0.0, 0.0), "0 0 0", "box", size=row_size)
-            joint = ET.SubElement(robot, "joint", name=f"{name}_joint", type="fixed")
+            joint = ET.SubElement(robot, "joint", name=joint_name(name), type="fixed")
             ET.SubElement(joint, "parent", link=FRAME)
             ET.SubElement(joint, "child", link=name)
             ET.SubElement(joint, "origin", xyz=_xyz(centre_m), rpy="0 0 0")
@@ -151,7 +156,8 @@ def vehicle_urdf(vehicle: VehicleParams, rows_as_bodies: bool = False) -> str:
         # A URDF cylinder's axis is its z: turned onto x, the sprocket's axle, as wide as the row.
         _visual(sprocket, sprocket_name(i), (0.0, 0.0, 0.0), f"0 {math.pi / 2!r} 0", "cylinder",
                 radius=repr(float(r)), length=repr(float(vehicle.track_width_m)))
-        joint = ET.SubElement(robot, "joint", name=f"{sprocket_name(i)}_joint", type="continuous")
+        joint = ET.SubElement(robot, "joint", name=joint_name(sprocket_name(i)),
+                              type="continuous")
         ET.SubElement(joint, "parent", link=parent)
         ET.SubElement(joint, "child", link=sprocket_name(i))
         ET.SubElement(joint, "origin", xyz=_xyz(sprocket_position_body(vehicle, i) - origin),

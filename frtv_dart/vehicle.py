@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import dartpy as dart
 import numpy as np
 
-from frtv_dart.description import FRAME, sprocket_inertia_kg_m2, sprocket_name, vehicle_urdf
+from frtv_dart.description import (FRAME, joint_name, sprocket_inertia_kg_m2, sprocket_name,
+                                   vehicle_urdf)
 from frtv_dart.params import VehicleParams
 
 GRAVITY_M_S2 = 9.81
@@ -125,11 +126,11 @@ def build_model(vehicle: VehicleParams, ground, dt_s: float,
     if skeleton is None or not math.isclose(skeleton.getMass(), vehicle.total_mass_kg,
                                             rel_tol=1e-9):
         raise RuntimeError("DART did not load the vehicle's URDF whole (see its messages)")
-    skeleton.getRootJoint().setName("frame_joint")
+    skeleton.getRootJoint().setName(joint_name(FRAME))
     frame = skeleton.getBodyNode(FRAME)
     sprockets = []
     for i in range(1, vehicle.n_rows + 1):
-        joint = skeleton.getJoint(f"{sprocket_name(i)}_joint")
+        joint = skeleton.getJoint(joint_name(sprocket_name(i)))
         # Its generalised force is the motor's torque plus the belt's load (forces.py).
         joint.setActuatorType(dart.dynamics.ActuatorType.FORCE)
         if joint.getIndexInSkeleton(0) != _SPROCKETS + i - 1:  # what the accessors read
