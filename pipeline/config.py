@@ -274,6 +274,11 @@ def to_dataclass(cfg: DictConfig, key: str, cls):
         raise ConfigError(f"{key}: {exc}".splitlines()[0]) from None
     if not isinstance(node, dict):
         raise ConfigError(f"{key} must be a group of settings, got {node!r}")
+    fields = getattr(cls, "__dataclass_fields__", None)
+    unknown = sorted(set(node) - set(fields)) if fields else []
+    if unknown:
+        raise ConfigError(f"{key}.{unknown[0]} is not a setting (its settings: "
+                          f"{', '.join(fields)})")
     try:
         return cls(node) if cls is ground_params else cls(**node)
     except TypeError as exc:

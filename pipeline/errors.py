@@ -43,10 +43,16 @@ def one_line(exc: BaseException) -> str:
         kind = kind.lower()
         article = "an" if kind[0] in "aeiou" else "a"
         return f"{key.group(1)} must be {article} {kind}, got '{value}'"
+    boolean = re.search(r"Value '([^']*)' is not a valid bool", text)
+    if key and boolean:
+        return f"{key.group(1)} must be true or false, got '{boolean.group(1)}'"
     unknown = re.search(r"Key '([^']+)' not in '(\w+)'", text)
     if key and unknown:
         return (f"{key.group(1)} is not a setting ({unknown.group(2)} has no key "
                 f"'{unknown.group(1)}')")
+    if key and re.search(r"Key '[^']+' is not in struct", text):
+        group = key.group(1).rsplit(".", 1)[0]
+        return f"{key.group(1)} is not a setting (see python -m pipeline --cfg job -p {group})"
     if isinstance(exc, OSError) and exc.filename:
         name = str(exc.filename)
         short = name if len(name) <= 80 else f"{name[:40]}...{name[-30:]}"

@@ -143,10 +143,10 @@ def build_sinks(cfg: DictConfig) -> dict:
         key = f"log.sinks.{name}"
         try:
             sink = hydra.utils.instantiate(node)
-        except Exception as exc:
+        except Exception as exc:  # Hydra's reason, or the import error behind it
+            why = " ".join(str(exc.__cause__ or exc).split())
             raise ConfigError(f"{key} must name a sink class, got "
-                              f"{OmegaConf.to_container(node)} ({str(exc).splitlines()[0]})"
-                              ) from None
+                              f"{OmegaConf.to_container(node)} ({why})") from None
         if not (isinstance(getattr(sink, "filename", None), str) and callable(
                 getattr(sink, "write", None))):
             raise ConfigError(f"{key} must be a sink (a filename and write(record, stream, "

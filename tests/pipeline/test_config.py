@@ -64,6 +64,29 @@ def test_bad_values_are_refused_with_the_setting_named(override, key):
         stages.prepare(cfg)
 
 
+@pytest.mark.parametrize("overrides,message", [
+    (["ground.mu=1"], "ground.mu is not a setting"),
+    (["ground=clay", "ground.zz=1"], "ground.zz is not a setting"),
+    (["resume=maybe"], "resume must be true or false, got 'maybe'"),
+    (["steering.use_alpha=maybe"], "steering.use_alpha must be true or false, got 'maybe'"),
+    (["+sim.foo=2"], "sim.foo is not a setting (its settings: dt_s,"),
+    (["+vehicle.foo=1"], "vehicle.foo is not a setting (its settings: name,"),
+])
+def test_a_misspelt_or_mistyped_setting_is_named_in_one_line(overrides, message):
+    """Hydra's composition errors and the dataclasses' unknown keys, as the CLI words them."""
+    from pipeline.errors import one_line
+    try:
+        cfg = compose_config(["stage=simulate", *overrides], hydra=True)
+    except Exception as exc:  # composition refused it: the CLI prints one_line(exc)
+        text = one_line(exc)
+    else:
+        with pytest.raises(ConfigError) as refused:
+            stages.prepare(cfg)
+        text = str(refused.value)
+    assert text.startswith(message), text
+    assert "\n" not in text
+
+
 def test_cli_refuses_a_bad_radius_in_one_line_and_writes_nothing(tmp_path: Path):
     out = tmp_path / "run"
     proc = run_pipeline("stage=simulate", "run.radius_m=-5", f"hydra.run.dir={out}", timeout=120)
