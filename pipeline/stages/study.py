@@ -396,6 +396,8 @@ def prepare(cfg: DictConfig) -> StudyJob:
             if key in _DECIDED:
                 raise ConfigError(f"{key} is decided by the study: {_DECIDED[key]}, or "
                                   "choose a single run's stage (stage=simulate, stage=route)")
+    if study.launcher:
+        _check_launcher(study.launcher)
     settings = run_settings(cfg)  # the run settings every run of the study shares
     if cfg.steering.law != "basic":
         raise ConfigError("steering must be basic for a study (the study decides which runs "
@@ -425,6 +427,26 @@ def prepare(cfg: DictConfig) -> StudyJob:
                                              for r in study.routes}}
     return StudyJob(study=study, settings_key=_fingerprint(shared),
                     grounds={g: _ground_values(g) for g in study.grounds}, routes=routes)
+
+
+def _check_launcher(option: str) -> None:
+    """study.launcher must be a hydra/launcher option (checked before the study starts)."""
+    from hydra.core.global_hydra import GlobalHydra
+    if not GlobalHydra.instance().is_initialized():
+        return
+    options = GlobalHydra.instance().config_loader().get_group_options("hydra/launcher")
+    if option not in options:
+        raise ConfigError(f"study.launcher must be null or one of {', '.join(options)} "
+                          f"(hydra/launcher options), got '{option}'")
+    from hydra.types import RunMode
+    try:  # an option whose plugin is not installed (ray_local without the [ray] extra)
+        GlobalHydra.instance().config_loader().load_configuration(
+            config_name="config", overrides=[f"hydra/launcher={option}"],
+            run_mode=RunMode.MULTIRUN)
+    except Exception as exc:
+        from pipeline.errors import one_line
+        raise ConfigError(f"study.launcher={option} cannot be loaded: {one_line(exc)} "
+                          "(is its launcher plugin installed?)") from None
 
 
 def _route_values(option: str, vehicle) -> dict:

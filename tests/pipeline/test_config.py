@@ -111,6 +111,7 @@ def test_cli_refuses_a_bad_radius_in_one_line_and_writes_nothing(tmp_path: Path)
     (["drive.driver=basic"], "drive.driver is decided by the study: give study.drivers instead"),
     # The study's sweeps take the command's batch size: checked before its first run.
     (["hydra.sweeper.max_batch_size=0"], "hydra.sweeper.max_batch_size must be null"),
+    (["study.launcher=nope"], "study.launcher must be null or one of basic, joblib"),
 ])
 def test_cli_turns_every_kind_of_bad_input_into_one_line(tmp_path, overrides, needle):
     proc = run_pipeline(*overrides, timeout=120, cwd=tmp_path)
@@ -148,3 +149,16 @@ def test_ray_launcher_config_composes_when_the_plugin_is_installed():
     pytest.importorskip("hydra_plugins.hydra_ray_launcher")
     cfg = compose_config(["hydra/launcher=ray_local"], hydra=True)
     assert cfg.hydra.launcher.ray.init.address is None  # a local instance, no cluster needed
+
+
+def test_a_study_launcher_without_its_plugin_is_refused_before_the_study_starts(tmp_path):
+    import importlib.util
+    if importlib.util.find_spec("hydra_plugins.hydra_ray_launcher") is not None:
+        pytest.skip("the Ray launcher is installed here")
+    out = tmp_path / "study"
+    proc = run_pipeline("study.launcher=ray_local", f"hydra.run.dir={out}", timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert error_lines(proc) == [
+        "error: study.launcher=ray_local cannot be loaded: In 'hydra/launcher/ray_local': "
+        "Could not load 'hydra/launcher/ray'. (is its launcher plugin installed?)"]
+    assert not out.exists()
