@@ -11,6 +11,7 @@ defaults:
   - calibrate: default
   - override hydra/job_logging: frtv
   - override hydra/hydra_logging: frtv
+  - override hydra/help: frtv
   - _self_
 
 stage: study      # study (the whole study) | simulate | route | index | fit | report | calibrate

@@ -162,3 +162,14 @@ def test_a_study_launcher_without_its_plugin_is_refused_before_the_study_starts(
         "error: study.launcher=ray_local cannot be loaded: In 'hydra/launcher/ray_local': "
         "Could not load 'hydra/launcher/ray'. (is its launcher plugin installed?)"]
     assert not out.exists()
+
+
+def test_help_names_every_stage_and_group_of_the_application():
+    proc = run_pipeline("--help", timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    for stage in stages.STAGES:
+        assert any(line.startswith(f"{stage} ") for line in lines), stage
+    for group in GROUPS:
+        assert any(line.startswith(f"{group}: ") for line in lines), group
+    assert "radius_m: 30.0" in proc.stdout  # the composed settings follow
