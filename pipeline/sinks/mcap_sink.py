@@ -6,19 +6,22 @@ The 3D content uses Foxglove's well-known schemas in protobuf encoding: the vehi
 the ideal and the whole driven path, the sample points) and a ``foxglove.PosesInFrame`` of the
 path driven so far, republished every second of simulated time with one pose per second (so
 that it grows as the run plays and costs O(n) per message on a coarse grid). The plain-number
-channels (vehicle state, theta samples) are JSON with a JSON schema, which Foxglove plots
-directly. Topics mirror the Rerun sink's entity tree with a leading slash.
+channels (vehicle state, theta samples) are flat ROS 2 messages of float64 fields (a
+``ros2msg`` schema, CDR encoding, as ROS 2 bags are), which Foxglove plots directly and rerun
+decodes by reflection: each message is its row's doubles behind the 4-byte CDR header, written
+without a per-field encoder, and NaN stays NaN. Topics mirror the Rerun sink's entity tree with
+a leading slash.
 
 Times: every message's log time and stamp is the wall-clock time the run started plus its
 simulated time (ns since the Unix epoch), so Foxglove shows real dates; the simulated time is
-the ``sim_time_s`` field of every JSON message and ``sim.start_unix_ns`` in the metadata. The
+the ``sim_time_s`` field of every state and sample message and ``sim.start_unix_ns`` in the metadata. The
 only module that imports mcap and the Foxglove schemas.
 """
 
 from __future__ import annotations
 
 import json
-import math
+import re
 import typing
 
 import numpy as np
@@ -57,6 +60,8 @@ PATH_EVERY_S = 1.0  # the growing path: one pose and one message per simulated s
 STATE_COLUMNS = ["t_s", "speed_m_s", "yaw_rate_deg_s", "heading_deg", "theta_deg", "roll_deg",
                  "pitch_deg"]
 SIM_TIME_FIELD = "sim_time_s"
+_CDR_LE_HEADER = b"\x00\x01\x00\x00"  # CDR, little endian, no options
+_ROS2_FIELD = re.compile(r"[a-z][a-z0-9_]*[a-z0-9]")
 
 _BODY_RGBA = (0.78, 0.78, 0.78, 0.5)
 _ROW_RGBA = [(0.12, 0.47, 0.71, 1.0), (0.17, 0.63, 0.17, 1.0), (0.84, 0.15, 0.16, 1.0),
@@ -99,10 +104,10 @@ def write_mcap(record: RunRecord, stream: typing.BinaryIO,
     state = np.column_stack([rows[STATE_COLUMNS + row_cols].to_numpy(dtype=float),
                              np.asarray(error.values_mm, dtype=float)])
     t_s = rows["t_s"].to_numpy(dtype=float)
-    messages += _json_rows(STATE_TOPIC, t0, t_s, state_fields, state)
+    messages += _cdr_rows(STATE_TOPIC, t0, t_s, state)
     sample_t_s = _crossing_times_s(record)
     samples = np.column_stack([sample_t_s, record.samples.to_numpy(dtype=float)])
-    messages += _json_rows(SAMPLES_TABLE_TOPIC, t0, sample_t_s, sample_fields, samples)
+    messages += _cdr_rows(SAMPLES_TABLE_TOPIC, t0, sample_t_s, samples)
     messages.sort(key=lambda m: m[0])  # stable: same-time messages keep their order
 
     writer = Writer(stream, compression=CompressionType.ZSTD)
@@ -150,8 +155,8 @@ def _register_channels(writer: Writer, n_rows: int, state_fields: list[str],
     """One channel per topic; each protobuf schema registered once and shared."""
     transform_schema = register_schema(writer, FrameTransform)
     scene_schema = register_schema(writer, SceneUpdate)
-    state_schema = _register_json_schema(writer, "frtv.VehicleState", state_fields)
-    sample_schema = _register_json_schema(writer, "frtv.ThetaSample", sample_fields)
+    state_schema = _register_ros2_schema(writer, "frtv_dart/msg/VehicleState", state_fields)
+    sample_schema = _register_ros2_schema(writer, "frtv_dart/msg/ThetaSample", sample_fields)
     poses_schema = register_schema(writer, PosesInFrame)
     plan = ([(VEHICLE_TOPIC, transform_schema)]
             + [(ROW_TOPIC.format(i=i), transform_schema) for i in range(1, n_rows + 1)]
@@ -160,19 +165,20 @@ def _register_channels(writer: Writer, n_rows: int, state_fields: list[str],
                (DRIVEN_PATH_TOPIC, poses_schema)])
     channels = {topic: writer.register_channel(topic, MessageEncoding.Protobuf, schema)
                 for topic, schema in plan}
-    channels[STATE_TOPIC] = writer.register_channel(STATE_TOPIC, MessageEncoding.JSON,
+    channels[STATE_TOPIC] = writer.register_channel(STATE_TOPIC, MessageEncoding.CDR,
                                                     state_schema)
     channels[SAMPLES_TABLE_TOPIC] = writer.register_channel(SAMPLES_TABLE_TOPIC,
-                                                            MessageEncoding.JSON, sample_schema)
+                                                            MessageEncoding.CDR, sample_schema)
     return channels
 
 
-def _register_json_schema(writer: Writer, name: str, fields: list[str]) -> int:
-    """A flat object of numbers (null where not finite); the field names carry the units."""
-    schema = {"$schema": "http://json-schema.org/draft-07/schema#", "title": name,
-              "type": "object", "required": fields,
-              "properties": {f: {"type": ["number", "null"]} for f in fields}}
-    return writer.register_schema(name, SchemaEncoding.JSONSchema, json.dumps(schema).encode())
+def _register_ros2_schema(writer: Writer, name: str, fields: list[str]) -> int:
+    """A flat ROS 2 message of float64 fields (the field names carry the units)."""
+    bad = [f for f in fields if not _ROS2_FIELD.fullmatch(f) or "__" in f]
+    if bad:
+        raise ValueError(f"not ROS 2 field names: {bad}")
+    return writer.register_schema(name, SchemaEncoding.ROS2,
+                                  "".join(f"float64 {f}\n" for f in fields).encode())
 
 
 def _static_messages(record: RunRecord, n_rows: int, t0: int) -> list[tuple[int, str, bytes]]:
@@ -258,15 +264,13 @@ def _vehicle_transforms(rows, t0: int) -> list[tuple[int, str, bytes]]:
     return out
 
 
-def _json_rows(topic: str, t0: int, t_s: np.ndarray, fields: list[str],
-               values: np.ndarray) -> list[tuple[int, str, bytes]]:
-    """One JSON object per row of values; NaN/inf become null, as JSON has no such numbers."""
-    table = values.tolist()
-    if not np.isfinite(values).all():
-        table = [[v if math.isfinite(v) else None for v in row] for row in table]
-    dumps = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
-    return [(time_ns, topic, dumps(dict(zip(fields, row))).encode())
-            for time_ns, row in zip(_to_ns(t_s, t0), table)]
+def _cdr_rows(topic: str, t0: int, t_s: np.ndarray,
+              values: np.ndarray) -> list[tuple[int, str, bytes]]:
+    """One CDR message per row of float64 values: the little-endian encapsulation header, then
+    the doubles (8-byte aligned from the body's start, so without padding)."""
+    body = np.ascontiguousarray(values, dtype="<f8")
+    return [(time_ns, topic, _CDR_LE_HEADER + row.tobytes())
+            for time_ns, row in zip(_to_ns(t_s, t0), body)]
 
 
 def _crossing_times_s(record: RunRecord) -> np.ndarray:

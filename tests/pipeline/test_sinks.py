@@ -3,6 +3,7 @@ Foxglove layout the project ships."""
 
 from __future__ import annotations
 
+import copy
 import io
 import json
 import subprocess
@@ -14,6 +15,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
+from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 from rerun.chunk import RrdReader
 
 from frtv_dart import description
@@ -53,7 +55,13 @@ def mcap_bytes(record):
 
 
 def _reader(data: bytes):
-    return make_reader(io.BytesIO(data), decoder_factories=[DecoderFactory()])
+    return make_reader(io.BytesIO(data), decoder_factories=[DecoderFactory(),
+                                                            Ros2DecoderFactory()])
+
+
+def _fields(message) -> dict:
+    """A decoded ROS 2 message's fields by name."""
+    return {name: getattr(message, name) for name in message.__slots__}
 
 
 def test_mcap_holds_every_topic_with_wall_clock_times_and_simulated_time_kept(mcap_bytes, record):
@@ -62,7 +70,7 @@ def test_mcap_holds_every_topic_with_wall_clock_times_and_simulated_time_kept(mc
     assert summary.statistics.message_start_time == STARTED_NS
     duration_ns = summary.statistics.message_end_time - summary.statistics.message_start_time
     assert duration_ns == pytest.approx(record.sim_time_s * 1e9, abs=1e6)
-    states = [json.loads(m.data) for _, _, m in _reader(mcap_bytes).iter_messages(
+    states = [_fields(m) for _, _, _, m in _reader(mcap_bytes).iter_decoded_messages(
         topics=["/plots/state"])]
     assert states[0]["sim_time_s"] == 0.0 and states[-1]["sim_time_s"] == pytest.approx(
         record.sim_time_s)
@@ -70,6 +78,29 @@ def test_mcap_holds_every_topic_with_wall_clock_times_and_simulated_time_kept(mc
     assert metadata["run"]["sim.start_unix_ns"] == str(STARTED_NS)
     assert metadata["run"]["run_id"] == "abc123"
     assert json.loads(metadata["config"]["run.radius_m"]) == 30.0
+
+
+def test_the_state_and_sample_messages_hold_the_run_exactly_and_keep_nan(record):
+    """Decoded by mcap's own ROS 2 decoder: every field is the trajectory's double, bit for bit,
+    and a value that is not finite arrives as it was (JSON would have made it null)."""
+    import numpy as np
+    broken = copy.deepcopy(record)
+    broken.trajectory.loc[3, "speed_m_s"] = float("nan")
+    stream = io.BytesIO()
+    write_mcap(broken, stream, context())
+    states = [_fields(m) for _, _, _, m in _reader(stream.getvalue()).iter_decoded_messages(
+        topics=["/plots/state"])]
+    traj = broken.trajectory
+    assert len(states) == len(traj)
+    for column in ("speed_m_s", "heading_deg", "theta_deg", "row_1_actual_rad_s",
+                   "row_4_torque_n_m"):
+        assert np.array_equal([s[column] for s in states], traj[column].to_numpy(),
+                              equal_nan=True), column
+    assert np.isnan(states[3]["speed_m_s"])
+    samples = [_fields(m) for _, _, _, m in _reader(stream.getvalue()).iter_decoded_messages(
+        topics=["/plots/samples"])]
+    assert [s["theta_deg"] for s in samples] == broken.samples["theta_deg"].tolist()
+    assert [s["error_mm"] for s in samples] == broken.samples["error_mm"].tolist()
 
 
 def test_mcap_messages_decode_and_their_stamps_match_their_log_times(mcap_bytes):
@@ -152,8 +183,8 @@ def test_the_foxglove_layout_names_only_what_the_recording_holds(mcap_bytes):
     for _, _, _, proto in _reader(mcap_bytes).iter_decoded_messages(topics=["/world/vehicle"]):
         frames |= {proto.parent_frame_id, proto.child_frame_id}
     assert {"world", "vehicle"} <= frames
-    fields = set(json.loads(next(_reader(mcap_bytes).iter_messages(
-        topics=["/plots/state"]))[2].data))
+    fields = set(_fields(next(_reader(mcap_bytes).iter_decoded_messages(
+        topics=["/plots/state"]))[3]))
     for name, panel in panels.items():
         if name.startswith("Plot!"):
             for path in panel["paths"]:
