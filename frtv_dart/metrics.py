@@ -85,8 +85,10 @@ def ray_crossings(theta_deg: np.ndarray, x: np.ndarray, y: np.ndarray, radius: f
     theta_deg = np.asarray(theta_deg, dtype=float)
     xr = np.asarray(mirrored_x(np.asarray(x, dtype=float), direction), dtype=float)
     y = np.asarray(y, dtype=float)
-    values = np.column_stack([xr, y] + ([] if extra is None else [np.asarray(extra, float)
-                                                                   .reshape(len(xr), -1)]))
+    if extra is not None:
+        extra = np.asarray(extra, dtype=float)
+        extra = extra[:, None] if extra.ndim == 1 else extra
+    values = np.column_stack([xr, y] + ([] if extra is None else [extra]))
     out = np.full((len(targets_deg), values.shape[1]), np.nan)
     running_max = np.maximum.accumulate(theta_deg) if len(theta_deg) else theta_deg
     for i, target in enumerate(np.asarray(targets_deg, dtype=float)):

@@ -73,9 +73,11 @@ class _Sampler:
             target = self.targets[self.next]
             points = [self.prev, (theta, x, y, heading)] if self.prev else [(theta, x, y, heading)]
             arr = np.asarray(points)
+            # The heading blended across its +-180 deg wrap, not through 0.
+            headings = np.unwrap(arr[:, 3], period=360.0)
             hit = metrics.ray_crossings(arr[:, 0], arr[:, 1], arr[:, 2], self.radius,
-                                        self.direction, np.array([target]), extra=arr[:, 3])[0]
-            self.rows.append((target, hit[0], hit[1], hit[2]))
+                                        self.direction, np.array([target]), extra=headings)[0]
+            self.rows.append((target, hit[0], hit[1], (hit[2] + 180.0) % 360.0 - 180.0))
             self.next += 1
         self.prev = (theta, x, y, heading)
 

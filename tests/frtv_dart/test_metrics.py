@@ -57,6 +57,22 @@ def test_the_sample_lies_exactly_on_its_ray_between_coarse_steps():
     assert np.degrees(metrics.swept_angle_rad(hit[0], hit[1], radius)) == pytest.approx(20.0)
 
 
+def test_a_sample_between_headings_either_side_of_the_wrap_is_blended_across_it():
+    """179 deg then -179 deg is a 2 deg turn through 180, not a 358 deg one through 0."""
+    from frtv_dart.simulate import _Sampler
+    sampler = _Sampler(np.array([20.0]), 40.0, "right")
+    for theta, heading in ((19.0, 179.0), (21.0, -179.0)):
+        t = np.radians(theta)
+        sampler.step(theta, 40.0 * (1 - np.cos(t)), 40.0 * np.sin(t), heading)
+    [heading] = sampler.table()["heading_deg"]
+    assert abs(abs(heading) - 180.0) < 1e-6
+
+
+def test_no_step_at_all_gives_an_empty_table():
+    from frtv_dart.simulate import _Sampler
+    assert _Sampler(np.array([5.0, 10.0]), 30.0, "right").table().empty
+
+
 def test_left_turns_mirror_x_and_give_the_same_errors():
     radius = 30.0
     phi = np.linspace(0.0, np.radians(50.0), 5001)

@@ -122,6 +122,7 @@ def test_the_routes_study_fits_drives_every_route_and_reports_it(tmp_path):
 
 @pytest.mark.parametrize("stage, fault, status", [
     ("route", "sim.max_sinkage_m=0.001", "failed"),     # the watchdog, while settling
+    ("simulate", "sim.max_sinkage_m=0.001", "failed"),  # a turn keeps the watchdog's reason
     ("route", "drive.time_limit_s=3", "time_limit"),
     ("simulate", "run.time_limit_s=2", "time_limit"),
 ])
@@ -131,6 +132,8 @@ def test_one_run_that_does_not_complete_fails_its_command_naming_it(stage, fault
     proc = run_pipeline(f"stage={stage}", fault, "log=off", f"hydra.run.dir={out}")
     assert proc.returncode == 1
     assert error_lines(proc)[-1].startswith(f"error: run: {status} (")
+    if status == "failed":
+        assert "while settling: sank more than sim.max_sinkage_m" in error_lines(proc)[-1]
     summary = RunFolder(out).verify()
     assert summary["status"] == status
     if stage == "route":
