@@ -178,12 +178,14 @@ class RunFolder:
                                      f"expected {entry.get('size')}: truncated or changed)")
         return summary
 
-    def is_current(self, identity: str) -> bool:
-        """Whether the folder holds a finished, verified run of this identity."""
+    def is_current(self, identity: str, log: dict | None = None) -> bool:
+        """Whether the folder holds a finished, verified run of this identity (logged as
+        ``log`` says, when given: see ``logged``)."""
         try:
-            return self.verify(identity).get("status") in FINISHED
+            summary = self.verify(identity)
         except RunFolderError:
             return False
+        return summary.get("status") in FINISHED and (log is None or summary.get("log") == log)
 
     def load(self, with_trajectory: bool = True) -> LoadedRun:
         """The verified run as its RunRecord (raises RunFolderError naming the bad file)."""
@@ -259,7 +261,7 @@ class RunFolder:
                 entries[kind] = {"name": sink.filename, **stream.digest().to_dict()}
         log_wall_s = time.perf_counter() - start
         summary = {**summary_of(record, identity, entries, log_wall_s, started_unix_ns),
-                   **(extra or {})}
+                   "log": logged(sinks, rate_hz), **(extra or {})}
         files.write_json(self.path / SUMMARY_FILE, summary)
         return summary
 
@@ -270,6 +272,13 @@ UNITS = {"t_s": "s", "x_m": "m", "y_m": "m", "z_m": "m", "heading_deg": "deg",
          "theta_deg": "deg (swept about the ideal centre)", "qx": "1", "qy": "1", "qz": "1",
          "qw": "1", "row_<i>_cmd_rad_s": "rad/s", "row_<i>_actual_rad_s": "rad/s",
          "row_<i>_torque_n_m": "N m"}
+
+
+def logged(sinks: dict[str, Sink], rate_hz: float | None) -> dict:
+    """How a run was asked to be logged (its sinks' files and rate), as its summary keeps it:
+    a run resumed with other sinks or another rate is written again, its physics unchanged."""
+    return {"sinks": {kind: sink.filename for kind, sink in sorted(sinks.items())},
+            "rate_hz": rate_hz}
 
 
 def summary_of(record: RunRecord, identity: str, entries: dict, log_wall_s: float,

@@ -20,7 +20,7 @@ from pipeline import coefficients as coefficients_io
 from pipeline import progress
 from pipeline.config import RunSettings, run_settings
 from pipeline.outputs import job_output_dir, writable_folder
-from pipeline.rundir import RunFolder, run_identity
+from pipeline.rundir import RunFolder, logged, run_identity
 
 log = logging.getLogger("frtv")
 
@@ -53,7 +53,7 @@ def execute(out_dir: Path, identity: str, resume: bool, sinks: dict, rate_hz: fl
     sweep_dir, job_index = _sweep_position()
     progress.stop_with_launcher(progress.launcher_pid(sweep_dir))
     with folder.lock():
-        if resume and folder.is_current(identity):
+        if resume and folder.is_current(identity, logged(sinks, rate_hz)):
             summary = folder.read_summary()
             line = f"{out_dir.name}: skipped, complete with the same config and code " \
                    f"({summary['status']})"

@@ -75,6 +75,19 @@ def test_a_second_identical_command_reuses_the_run(tmp_path):
     assert (out / "summary.json").read_bytes() == before
 
 
+def test_the_same_run_asked_with_other_sinks_is_logged_again_not_skipped(tmp_path):
+    """The physics is the same, but a run resumed with sinks it was not written with would
+    never get their files."""
+    out = tmp_path / "run"
+    base = ("stage=simulate", "run.max_theta_deg=5", f"hydra.run.dir={out}")
+    assert run_pipeline(*base, "log=off").returncode == 0
+    again = run_pipeline(*base, "~log.sinks.mcap")
+    assert again.returncode == 0 and "skipped" not in again.stdout
+    assert (out / "run.rrd").is_file() and not (out / "run.mcap").exists()
+    same = run_pipeline(*base, "~log.sinks.mcap")
+    assert "skipped, complete" in same.stdout
+
+
 def test_the_installed_script_runs_the_application(tmp_path):
     script = shutil.which("frtv-pipeline", path=os.path.dirname(sys.executable))
     assert script is not None
