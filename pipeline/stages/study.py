@@ -415,6 +415,8 @@ def prepare(cfg: DictConfig) -> StudyJob:
                           if k != "run" and not (study.grounds and k in ("ground", "sim"))},
               "run": {k: v for k, v in asdict(settings.run).items()
                       if k not in ("radius_m", "speed_m_s")},
+              # The command's sim settings as given (a ground's own study resolves dt itself).
+              "sim": OmegaConf.to_container(cfg.sim, resolve=True),
               "log": OmegaConf.to_container(cfg.log, resolve=True)}
     routes = {}
     if study.routes:  # checked now, not once the fits are done; changes re-run the route steps

@@ -127,3 +127,25 @@ def test_a_soils_study_without_transfers_reports_no_transfer_matrix(tmp_path):
     assert "nan" not in md.split("## Soils")[1].split("##")[0]
     assert "Table S2" not in md and not (tmp_path / "report" / "figures" / "figS3_transfer.png").exists()
     assert "RuntimeWarning" not in proc.stderr
+
+
+def test_every_run_setting_of_the_command_changes_the_study_key_with_or_without_grounds():
+    """A study's steps re-run when a setting its runs share changes: the command's sim
+    settings too when each ground resolves its own step (study.grounds)."""
+    from hydra import compose, initialize_config_dir
+
+    from pipeline import config, stages
+    from tests.conftest import CONF_DIR
+    config.register()
+
+    def key(*overrides):
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            return stages.prepare(compose(config_name="config", overrides=list(overrides),
+                                          return_hydra_config=True)).settings_key
+
+    for grounds in ([], ["study.grounds=[hard,ooze]"]):
+        base = key(*grounds)
+        for change in ("sim.settle_s=2.0", "sim.output_rate_hz=50", "run.ramp_s=1.0",
+                       "log=off"):
+            assert key(*grounds, change) != base, (grounds, change)
+        assert key(*grounds) == base
