@@ -11,6 +11,7 @@ from omegaconf import DictConfig
 from frtv_dart.params import ConfigError
 
 MAX_NAME_BYTES = 255  # a path component on Linux file systems
+STUDY_MANIFEST = "study.json"  # what marks a study's folder (pipeline/stages/study.py)
 _HYDRA_OWN = {".hydra"}
 
 
@@ -46,6 +47,14 @@ def writable_folder(path: Path, key: str = "the output folder") -> None:
         why = "not a folder" if not probe.is_dir() else "not writable"
         raise ConfigError(f"{key} must be a folder this user can write, got '{path}' "
                           f"('{probe}' is {why})")
+
+
+def not_a_study(path: Path, key: str, hint: str = "give a new folder") -> None:
+    """Refuse a study's own folder as where one stage writes: its tables and files are the
+    study's, and the study would not know they were replaced."""
+    if (Path(path) / STUDY_MANIFEST).is_file():
+        raise ConfigError(f"{key} must not be a study's folder, got '{path}' (it holds "
+                          f"{STUDY_MANIFEST}; its files are the study's own): {hint}")
 
 
 def discard_hydra_files(out_dir: Path) -> None:

@@ -291,6 +291,8 @@ class FitJob:
 def prepare(cfg: DictConfig) -> FitJob:
     """Read and check the fit's sources (raises ConfigError naming the bad one)."""
     fit_cfg = to_dataclass(cfg, "fit", FitConfig)
+    from pipeline.outputs import job_output_dir, not_a_study
+    not_a_study(job_output_dir(cfg), "hydra.run.dir")
     source = existing_path(fit_cfg.source, "fit.source",
                            "a sweep folder of basic runs or a CSV table in the source's layout")
     if source.is_file():

@@ -160,6 +160,9 @@ class IndexJob:
 def prepare(cfg: DictConfig) -> IndexJob:
     source = existing_path(cfg.index.source, "index.source", "an existing sweep folder",
                            folder=True)
+    from pipeline.outputs import not_a_study
+    not_a_study(source, "index.source", "its runs.parquet and samples.parquet are the study's "
+                f"tables; index one of its sweep folders (such as '{source / 'v0.7' / 'basic'}')")
     if not run_folders(source):
         from frtv_dart.params import ConfigError
         raise ConfigError(f"index.source must be a folder holding run folders, got '{source}' "

@@ -24,7 +24,7 @@ from frtv_dart.routes import COMPENSATED, DriveParams, RouteParams, RouteTask
 from pipeline import coefficients as coefficients_io
 from pipeline import progress
 from pipeline.config import DriveConfig, LogConfig, RouteConfig, to_dataclass
-from pipeline.outputs import job_output_dir, writable_folder
+from pipeline.outputs import job_output_dir, not_a_study, writable_folder
 from pipeline.rundir import run_identity
 from pipeline.stages.simulate import build_sinks, execute
 
@@ -130,6 +130,7 @@ def prepare(cfg: DictConfig) -> RouteJob:
               "steering": {"law": params.driver, "use_alpha": drive.use_alpha, **(law or {})}}
     sinks = build_sinks(cfg)
     writable_folder(job_output_dir(cfg))
+    not_a_study(job_output_dir(cfg), "hydra.run.dir")
     return RouteJob(vehicle=vehicle, ground=ground, sim=sim, route=route, drive=params,
                     compensation=compensation, max_theta_deg=max_theta,
                     use_alpha=drive.use_alpha, config=config, coefficients=coefficients,

@@ -19,7 +19,7 @@ from frtv_dart.steering import LAWS
 from pipeline import coefficients as coefficients_io
 from pipeline import progress
 from pipeline.config import RunSettings, run_settings
-from pipeline.outputs import job_output_dir, writable_folder
+from pipeline.outputs import job_output_dir, not_a_study, writable_folder
 from pipeline.rundir import RunFolder, logged, run_identity
 
 log = logging.getLogger("frtv")
@@ -165,6 +165,7 @@ def prepare(cfg: DictConfig) -> SimulateJob:
     config = {**settings.physics(), "steering": steering}
     sinks = build_sinks(cfg)
     writable_folder(job_output_dir(cfg))
+    not_a_study(job_output_dir(cfg), "hydra.run.dir")
     return SimulateJob(settings=settings, law=law, config=config,
                        coefficients=coefficients, sinks=sinks,
                        identity=run_identity(config), resume=bool(cfg.resume))

@@ -29,6 +29,7 @@ from pipeline import files, launching
 from pipeline.coefficients import read_coefficients
 from pipeline.config import DriveConfig, StudyConfig, run_settings, to_dataclass
 from pipeline.naming import format_number
+from pipeline.outputs import STUDY_MANIFEST
 from pipeline.rundir import RunFolder, RunFolderError, code_version
 from pipeline.stages import fit as fit_stage
 from pipeline.stages import index as index_stage
@@ -36,7 +37,6 @@ from pipeline.stages import index as index_stage
 log = logging.getLogger("frtv")
 
 MANIFEST = "step.json"
-STUDY_MANIFEST = "study.json"
 # Settings the study decides for its sweeps; every other override the user gave is passed on.
 _OWN_KEYS = ("stage", "study", "steering", "run.radius_m", "run.speed_m_s", "fit.", "report.",
              "index.", "calibrate", "hydra.", "route", "drive.driver", "drive.speed_m_s",

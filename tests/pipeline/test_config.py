@@ -173,3 +173,20 @@ def test_help_names_every_stage_and_group_of_the_application():
     for group in GROUPS:
         assert any(line.startswith(f"{group}: ") for line in lines), group
     assert "radius_m: 30.0" in proc.stdout  # the composed settings follow
+
+
+@pytest.mark.parametrize("overrides", [
+    ["stage=simulate"], ["stage=route"], ["stage=fit", "fit.source=DATA"],
+    ["stage=index", "index.source=STUDY"]])
+def test_a_single_stage_never_writes_into_a_study_s_own_folder(tmp_path, overrides):
+    """Its tables (runs.parquet, samples.parquet) and files are the study's; a stage writing
+    there would replace them without the study knowing."""
+    from tests.conftest import REFERENCE
+    study = tmp_path / "study"
+    study.mkdir()
+    (study / "study.json").write_text("{}")
+    overrides = [o.replace("STUDY", str(study)).replace("DATA", str(REFERENCE / "paper_tables.csv"))
+                 for o in overrides]
+    cfg = compose_config([*overrides, f"hydra.run.dir={study}"], hydra=True)
+    with pytest.raises(ConfigError, match="must not be a study's folder"):
+        stages.prepare(cfg)

@@ -15,9 +15,9 @@ from frtv_dart.compensation import Coefficients, relative_radius_error
 from frtv_dart.params import ConfigError
 from pipeline.coefficients import read_coefficients
 from pipeline.config import REFERENCE_TABLES, StudyConfig
+from pipeline.outputs import STUDY_MANIFEST
 from pipeline.rundir import LoadedRun, RunFolder, RunFolderError
 
-STUDY_MANIFEST = "study.json"
 HEADLINE_THETA_DEG = 40.0  # the source's headline angle; a shorter study uses its last angle
 SOURCE_SPEED_M_S = 0.7
 ANALYSIS = ("basic", "compensated", "heldout")  # roles of Analysis 1 and 2 runs
