@@ -239,8 +239,8 @@ class RunParams:
                  f"{p}.speed_m_s", self.speed_m_s, "in (0, 5] m/s")
         _require(self.direction in DIRECTIONS, f"{p}.direction", self.direction,
                  " or ".join(DIRECTIONS))
-        _require(_is_number(self.initial_heading_deg), f"{p}.initial_heading_deg",
-                 self.initial_heading_deg, "a finite number (deg)")
+        _require(_is_number(self.initial_heading_deg) and abs(self.initial_heading_deg) <= 360,
+                 f"{p}.initial_heading_deg", self.initial_heading_deg, "in [-360, 360] deg")
         _require(_is_number(self.max_theta_deg) and 0 < self.max_theta_deg < 360,
                  f"{p}.max_theta_deg", self.max_theta_deg,
                  "in (0, 360) deg (the angle swept about the ideal centre)")
@@ -295,6 +295,10 @@ def resolve_sim(vehicle: VehicleParams, ground, sim: SimParams, run: RunParams) 
     output rate above 1/dt, and runs whose steps or output rows exceed ``MAX_STEPS`` or
     ``MAX_OUTPUT_ROWS``.
     """
+    minimum = max(abs(x) for x in vehicle.row_offsets_m)
+    _require(run.radius_m > minimum, "run.radius_m", run.radius_m,
+             f"> {minimum:g} m (the outermost row's offset: the vehicle's tightest turn with "
+             "every row driving forward)")
     if run.time_limit_s is not None:
         key, value = "run.time_limit_s", run.time_limit_s
     else:
@@ -309,6 +313,15 @@ def resolve_sim_for(vehicle: VehicleParams, ground, sim: SimParams, drive_s: flo
     """``resolve_sim`` for a drive of ``drive_s`` seconds at most; ``key`` and ``value`` name the
     setting that decided it, ``advice`` what to change."""
     limit = ground.stable_time_step_s(vehicle)
+    if not (math.isfinite(limit) and limit >= MIN_DT_S / AUTO_DT_FRACTION):
+        # No step the loop takes is stable on this ground: say which values make it so, not
+        # sim.dt_s (which the user may not have set).
+        raise ConfigError(
+            f"the ground's stability limit for the time step is {limit:.3g} s, below the "
+            f"smallest step allowed ({MIN_DT_S:g} s): its contact stiffness or friction slope "
+            f"is too steep for this vehicle (ground {getattr(ground, 'name', '')!r}: stiffness, "
+            "exponent, static_speed_m_s, mu_static; vehicle.total_mass_kg, "
+            "vehicle.underwater_weight_kg)")
     if sim.dt_s is None:
         # Two significant digits, rounded down: a readable step in folder names and configs.
         auto = min(MAX_AUTO_DT_S, AUTO_DT_FRACTION * limit)

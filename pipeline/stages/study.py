@@ -399,6 +399,7 @@ def prepare(cfg: DictConfig) -> StudyJob:
     if study.launcher:
         _check_launcher(study.launcher)
     settings = run_settings(cfg)  # the run settings every run of the study shares
+    _check_study_runs(study, settings)
     if cfg.steering.law != "basic":
         raise ConfigError("steering must be basic for a study (the study decides which runs "
                           "are compensated), got steering.law=compensated")
@@ -429,6 +430,29 @@ def prepare(cfg: DictConfig) -> StudyJob:
                                              for r in study.routes}}
     return StudyJob(study=study, settings_key=_fingerprint(shared),
                     grounds={g: _ground_values(g) for g in study.grounds}, routes=routes)
+
+
+def _check_study_runs(study: StudyConfig, settings) -> None:
+    """Every turn the study will drive (each radius at each speed, to its swept angle) must be
+    a valid run on the command's ground: refused now, naming the study's setting, not when its
+    sweep starts."""
+    from dataclasses import replace
+
+    from frtv_dart.params import resolve_sim
+    theta = study.max_theta_deg or settings.run.max_theta_deg
+    for key, radii in (("study.radii_m", study.radii_m),
+                       ("study.heldout_radii_m", study.heldout_radii_m)):
+        for radius in radii:
+            for speed in study.speeds_m_s:
+                try:
+                    run = replace(settings.run, radius_m=float(radius), speed_m_s=float(speed),
+                                  max_theta_deg=float(theta),
+                                  theta_step_deg=min(settings.run.theta_step_deg, float(theta)))
+                    resolve_sim(settings.vehicle, settings.ground, settings.sim, run)
+                except ConfigError as exc:
+                    raise ConfigError(f"{key}: the turn at R = {radius:g} m and "
+                                      f"{speed:g} m/s (study.speeds_m_s) to {theta:g} deg is "
+                                      f"refused: {exc}") from None
 
 
 def _check_launcher(option: str) -> None:

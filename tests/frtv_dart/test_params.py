@@ -1,5 +1,7 @@
 """Parameter records refuse bad values by name, and bound the work a run may ask for."""
 
+from dataclasses import replace
+
 import pytest
 
 from frtv_dart.params import (ConfigError, GroundParams, RunParams, SimParams, VehicleParams,
@@ -40,3 +42,10 @@ def test_the_automatic_step_is_stable_and_an_explicit_one_above_the_limit_is_ref
     assert 0.5 * limit < sim.dt_s <= limit
     with pytest.raises(ConfigError, match="sim.dt_s"):
         resolve_sim(vehicle, ground, SimParams(dt_s=1.5 * limit), RunParams())
+
+
+def test_a_vehicle_so_heavy_that_no_step_is_stable_is_refused_not_a_math_error():
+    from tests.conftest import project_ground, project_vehicle
+    vehicle = replace(project_vehicle(), total_mass_kg=1e308, underwater_weight_kg=1e308)
+    with pytest.raises(ConfigError, match="stability limit"):
+        resolve_sim(vehicle, project_ground(), SimParams(), RunParams())

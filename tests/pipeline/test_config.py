@@ -37,6 +37,7 @@ BAD = [
     ("run.theta_step_deg=1e-7", "run.theta_step_deg"),
     ("run.ramp_s=1e6", "run.ramp_s"),
     ("run.initial_heading_deg=nan", "run.initial_heading_deg"),
+    ("run.initial_heading_deg=1e300", "run.initial_heading_deg"),  # DART would drop it
     ("sim.dt_s=0", "sim.dt_s"),
     ("sim.dt_s=1e-9", "sim.dt_s"),
     ("sim.dt_s=0.5", "sim.dt_s"),
@@ -48,11 +49,14 @@ BAD = [
     ("vehicle.total_mass_kg=-1", "vehicle.total_mass_kg"),
     ("vehicle.com_forward_m=4", "vehicle.com_forward_m"),
     ("ground.points_along=4", "ground.points_along"),
+    # No step is stable: the values that make it so are named, not sim.dt_s (left automatic).
+    ("ground.static_speed_m_s=1e-6", "stability limit for the time step is 3.19e-07 s"),
     ("ground.mu_dynamic=0.9", "ground.mu_dynamic"),
     ("log.rate_hz=-1", "log.rate_hz"),
     ("study.radii_m=[30]", "study.radii_m"),
     ("study.radii_m=[30,30]", "study.radii_m"),
     ("study.alpha_passes=9", "study.alpha_passes"),
+    ("run.radius_m=2", "run.radius_m must be > 2.1 m"),  # inside the outermost row
 ]
 
 
@@ -112,6 +116,10 @@ def test_cli_refuses_a_bad_radius_in_one_line_and_writes_nothing(tmp_path: Path)
     # The study's sweeps take the command's batch size: checked before its first run.
     (["hydra.sweeper.max_batch_size=0"], "hydra.sweeper.max_batch_size must be null"),
     (["study.launcher=nope"], "study.launcher must be null or one of basic, joblib"),
+    # Every turn the study will drive is checked before its first sweep, naming its setting.
+    (["study.radii_m=[1,2]"], "study.radii_m: the turn at R = 1 m and 0.7 m/s"),
+    (["study.max_theta_deg=359", "study.radii_m=[5000,6000]"],
+     "study.radii_m: the turn at R = 5000 m and 0.7 m/s (study.speeds_m_s) to 359 deg"),
 ])
 def test_cli_turns_every_kind_of_bad_input_into_one_line(tmp_path, overrides, needle):
     proc = run_pipeline(*overrides, timeout=120, cwd=tmp_path)
