@@ -135,7 +135,8 @@ def prepare(cfg: DictConfig) -> CalibrateJob:
     ground = to_dataclass(cfg, "ground", ground_params)
     for p in parameters:
         group, _, name = p.key.partition(".")
-        if not hasattr(vehicle if group == "vehicle" else ground, name):
+        target = vehicle if group == "vehicle" else ground
+        if group not in ("vehicle", "ground") or name not in type(target).__dataclass_fields__:
             raise ConfigError(f"calibrate.parameters: {p.key} is not a setting")
         try:  # the bounds themselves must be valid settings
             for value in (p.lower, p.upper):

@@ -136,7 +136,7 @@ def inputs_from_runs(basic: list[LoadedRun], alpha_passes: list[list[LoadedRun]]
         raise ConfigError(f"{key} must hold basic-law runs only, got laws {sorted(laws)}")
     vehicle = _one(basic, key, "vehicles", lambda c: c["vehicle"])
     speed = _one(basic, key, "speeds", lambda c: c["run"]["speed_m_s"])
-    _one(basic, key, "directions", lambda c: c["run"]["direction"])
+    direction = _one(basic, key, "directions", lambda c: c["run"]["direction"])
     ground = _one(basic, key, "grounds", lambda c: c["ground"])
     radii = sorted({float(r.record.config["run"]["radius_m"]) for r in basic})
     if len(radii) < min_radii:
@@ -148,9 +148,10 @@ def inputs_from_runs(basic: list[LoadedRun], alpha_passes: list[list[LoadedRun]]
         for r in runs:
             c = r.record.config
             if c["vehicle"] != vehicle or c["run"]["speed_m_s"] != speed or \
+                    c["run"]["direction"] != direction or c["ground"] != ground or \
                     c["steering"]["law"] != "compensated":
                 raise ConfigError(f"{pass_key}: run {r.folder.name} is not a compensated run of "
-                                  "the basic runs' vehicle and speed")
+                                  "the basic runs' vehicle, speed, direction and ground")
     return FitInputs(vehicle=vehicle["name"], speed_m_s=float(speed), samples=samples_of(basic),
                      ground=str(ground.get("name", "")),
                      basic_runs=basic, alpha_passes=alpha_passes, min_radii=min_radii,
@@ -262,6 +263,8 @@ def coefficients_markdown(coefficients: Coefficients, level: int = 1) -> str:
 def write_fit(coefficients: Coefficients, out_dir: Path) -> Path:
     """coefficients.csv, .md, then coefficients.json (last: it marks a complete fit)."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    # An earlier fit's json goes first: until the new one lands the folder holds no fit.
+    (out_dir / COEFFICIENTS_FILE).unlink(missing_ok=True)
     files.write_csv(out_dir / "coefficients.csv", coefficients_table(coefficients))
     files.write_text(out_dir / "coefficients.md", coefficients_markdown(coefficients))
     write_coefficients(out_dir / COEFFICIENTS_FILE, coefficients)

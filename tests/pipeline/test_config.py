@@ -198,3 +198,13 @@ def test_a_single_stage_never_writes_into_a_study_s_own_folder(tmp_path, overrid
     cfg = compose_config([*overrides, f"hydra.run.dir={study}"], hydra=True)
     with pytest.raises(ConfigError, match="must not be a study's folder"):
         stages.prepare(cfg)
+
+
+def test_calibrating_a_derived_value_is_refused_by_name():
+    """A property of the vehicle (derived from its settings) is not a setting to calibrate."""
+    cfg = compose_config(["stage=calibrate",
+                          "calibrate.parameters=[{key: vehicle.n_rows, lower: 2, upper: 8}]"],
+                         hydra=True)
+    with pytest.raises(ConfigError, match=r"calibrate.parameters: vehicle.n_rows is not a "
+                                          r"setting"):
+        stages.prepare(cfg)

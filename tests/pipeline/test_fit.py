@@ -1,6 +1,7 @@
 """The fit stage: the source's own tables, runs given exactly, coefficient files checked."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,3 +107,30 @@ def test_a_fit_table_with_text_or_nan_in_a_number_column_is_refused(tmp_path):
         lines = error_lines(proc)
         assert len(lines) == 1 and "x_mm" in lines[0] and "fit.source" in lines[0]
         assert not (tmp_path / "f" / "coefficients.json").exists()
+
+
+def _loaded(name, law, radius_m, ground="hard", direction="right", speed_m_s=0.7):
+    """A run folder's record as the fit reads it (config and samples)."""
+    import pandas as pd
+
+    from frtv_dart.metrics import SAMPLE_COLUMNS
+    from frtv_dart.record import RunRecord
+    from pipeline.rundir import LoadedRun
+    config = {"vehicle": {"name": "frtv"}, "ground": {"name": ground},
+              "run": {"radius_m": radius_m, "speed_m_s": speed_m_s, "direction": direction},
+              "steering": {"law": law}}
+    samples = pd.DataFrame([[10.0, 0, 0, 0, 1.0, 0.01, 1.0, 0.0]], columns=SAMPLE_COLUMNS)
+    record = RunRecord(config=config, status="completed", reason="", sim_time_s=1.0, wall_s=0.1,
+                       steps=1, trajectory=pd.DataFrame(), samples=samples)
+    return LoadedRun(folder=Path(f"/runs/{name}"), record=record, summary={"run_id": name})
+
+
+@pytest.mark.parametrize("other", [{"ground": "ooze"}, {"direction": "left"},
+                                   {"speed_m_s": 0.5}])
+def test_alpha_passes_of_another_ground_direction_or_speed_are_refused(other):
+    from pipeline.stages.fit import inputs_from_runs
+    basic = [_loaded("b30", "basic", 30.0), _loaded("b40", "basic", 40.0)]
+    passes = [[_loaded("p30", "compensated", 30.0, **other)]]
+    with pytest.raises(ConfigError, match=r"fit\.alpha_sources\[0\]: run p30 is not"):
+        inputs_from_runs(basic, passes)
+    inputs_from_runs(basic, [[_loaded("p30", "compensated", 30.0)]])  # the same: accepted
