@@ -14,6 +14,7 @@ import json
 import logging
 import os
 import signal
+import socket
 import threading
 import time
 from pathlib import Path
@@ -40,7 +41,8 @@ class SweepProgress:
         self.folder.mkdir(parents=True, exist_ok=True)
         for old in self.folder.glob("*.done"):
             old.unlink(missing_ok=True)
-        start = {"total": self.total, "started_unix_s": time.time(), "launcher_pid": os.getpid()}
+        start = {"total": self.total, "started_unix_s": time.time(), "launcher_pid": os.getpid(),
+                 "launcher_host": host_id()}
         (self.folder / START_FILE).write_text(json.dumps(start))
         self._thread = threading.Thread(target=self._follow, name="frtv-progress", daemon=True)
         self._thread.start()
@@ -79,14 +81,24 @@ def job_line(sweep_dir: Path | None, job_index: int | None, line: str) -> str:
     return f"[{meter}] {line}"
 
 
+def host_id() -> str:
+    """This machine, as far as a process id means anything: the host name and this boot."""
+    try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+    except OSError:
+        boot = ""
+    return f"{socket.gethostname()}/{boot}"
+
+
 def launcher_pid(sweep_dir: Path | None) -> int | None:
-    """The process that launched this job's sweep, if it recorded itself."""
+    """The process that launched this job's sweep, if it recorded itself on this machine (a
+    cluster launcher's worker on another host cannot watch it by its process id)."""
     if sweep_dir is None:
         return None
     try:
-        return int(json.loads((Path(sweep_dir) / PROGRESS_DIR / START_FILE).read_text())
-                   ["launcher_pid"])
-    except (OSError, ValueError, KeyError, TypeError):
+        start = json.loads((Path(sweep_dir) / PROGRESS_DIR / START_FILE).read_text())
+        return int(start["launcher_pid"]) if start.get("launcher_host") == host_id() else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
 
 

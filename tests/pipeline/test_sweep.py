@@ -180,3 +180,17 @@ def test_a_bad_batch_size_refuses_the_sweep_before_any_runs(tmp_path, value, nee
     assert proc.returncode == 2
     assert error_lines(proc) == [f"error: hydra.sweeper.max_batch_size {needle}"]
     assert not (tmp_path / "s").exists()
+
+
+def test_a_worker_watches_its_launcher_only_on_the_launcher_s_own_machine(tmp_path):
+    """A process id means nothing on another host (a Slurm worker): there, no watch."""
+    import json
+    import os
+
+    from pipeline import progress
+    with progress.SweepProgress(tmp_path, 2, "test"):
+        assert progress.launcher_pid(tmp_path) == os.getpid()
+        start = tmp_path / progress.PROGRESS_DIR / progress.START_FILE
+        record = json.loads(start.read_text())
+        start.write_text(json.dumps({**record, "launcher_host": "elsewhere/boot"}))
+        assert progress.launcher_pid(tmp_path) is None
