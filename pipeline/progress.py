@@ -138,34 +138,46 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-class RunProgress:
+class _Every:
+    """True once every ``every_s`` seconds of wall time, counted from the first call (when the
+    loop starts driving, not while the model is built and its kernel compiled)."""
+
+    def __init__(self, every_s: float) -> None:
+        self.every_s = every_s
+        self._next: float | None = None
+
+    def due(self) -> bool:
+        now = time.perf_counter()
+        if self._next is None:
+            self._next = now + self.every_s
+        elif now >= self._next:
+            self._next = now + self.every_s
+            return True
+        return False
+
+
+class RunProgress(_Every):
     """During a long run, a line every ``every_s`` seconds of wall time with the angle reached."""
 
     def __init__(self, label: str, target_deg: float, every_s: float = 5.0) -> None:
-        self.label = label
-        self.target_deg = target_deg
-        self.every_s = every_s
-        self._next = time.perf_counter() + every_s
+        super().__init__(every_s)
+        self.label, self.target_deg = label, target_deg
 
     def __call__(self, theta_deg: float, sim_time_s: float) -> None:
-        now = time.perf_counter()
-        if now >= self._next:
-            self._next = now + self.every_s
+        if self.due():
             log.info(f"  {self.label}: theta {theta_deg:.1f} of {self.target_deg:g} deg at "
                      f"t = {sim_time_s:.1f} s")
 
 
-class RouteProgress:
+class RouteProgress(_Every):
     """During a long route run, a line every ``every_s`` seconds of wall time with the segment
     being driven (reads the route task's state)."""
 
     def __init__(self, label: str, task, every_s: float = 5.0) -> None:
-        self.label, self.task, self.every_s = label, task, every_s
-        self._next = time.perf_counter() + every_s
+        super().__init__(every_s)
+        self.label, self.task = label, task
 
     def __call__(self, _theta: float, sim_time_s: float) -> None:
-        now = time.perf_counter()
-        if now >= self._next:
-            self._next = now + self.every_s
+        if self.due():
             log.info(f"  {self.label}: segment {self.task.current + 1} of "
                      f"{len(self.task.planned)} at t = {sim_time_s:.1f} s")

@@ -194,3 +194,20 @@ def test_a_worker_watches_its_launcher_only_on_the_launcher_s_own_machine(tmp_pa
         record = json.loads(start.read_text())
         start.write_text(json.dumps({**record, "launcher_host": "elsewhere/boot"}))
         assert progress.launcher_pid(tmp_path) is None
+
+
+def test_a_run_s_progress_lines_count_from_when_it_starts_driving(caplog):
+    """Building the model and compiling its kernel (seconds on a first run) is not driving:
+    no 'theta 0.0 at t = 0.0 s' line for it."""
+    import logging
+    import time
+
+    from pipeline.progress import RunProgress
+    progress = RunProgress("run", 40.0, every_s=0.01)
+    time.sleep(0.03)  # set-up before the loop's first call
+    with caplog.at_level(logging.INFO, logger="frtv"):
+        progress(0.0, 0.0)
+        assert not caplog.records
+        time.sleep(0.03)
+        progress(5.0, 1.0)
+    assert [r.getMessage() for r in caplog.records] == ["  run: theta 5.0 of 40 deg at t = 1.0 s"]
