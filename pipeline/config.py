@@ -270,8 +270,9 @@ def to_dataclass(cfg: DictConfig, key: str, cls):
     """One config node as its validated dataclass (raises ConfigError naming the setting)."""
     try:
         node = OmegaConf.to_container(cfg[key], resolve=True)
-    except Exception as exc:  # an interpolation that does not resolve
-        raise ConfigError(f"{key}: {exc}".splitlines()[0]) from None
+    except Exception as exc:  # an interpolation that does not resolve: name its setting
+        where = getattr(exc, "full_key", None) or key
+        raise ConfigError(f"{where} cannot be resolved: {str(exc).splitlines()[0]}") from None
     if not isinstance(node, dict):
         raise ConfigError(f"{key} must be a group of settings, got {node!r}")
     fields = getattr(cls, "__dataclass_fields__", None)

@@ -43,6 +43,9 @@ def one_line(exc: BaseException) -> str:
         kind = kind.lower()
         article = "an" if kind[0] in "aeiou" else "a"
         return f"{key.group(1)} must be {article} {kind}, got '{value}'"
+    if key and "Cannot merge DictConfig with ListConfig" in text:
+        return (f"{key.group(1)} must be a group of settings (key: value), not a list; "
+                f"see python -m pipeline --cfg job -p {key.group(1)}")
     boolean = re.search(r"Value '([^']*)' is not a valid bool", text)
     if key and boolean:
         return f"{key.group(1)} must be true or false, got '{boolean.group(1)}'"

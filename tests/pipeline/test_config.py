@@ -75,6 +75,8 @@ def test_bad_values_are_refused_with_the_setting_named(override, key):
     (["steering.use_alpha=maybe"], "steering.use_alpha must be true or false, got 'maybe'"),
     (["+sim.foo=2"], "sim.foo is not a setting (its settings: dt_s,"),
     (["+vehicle.foo=1"], "vehicle.foo is not a setting (its settings: name,"),
+    (["log.sinks=[mcap]"], "log.sinks must be a group of settings (key: value), not a list"),
+    (["run.radius_m=${run.nope}"], "run.radius_m cannot be resolved: Interpolation key"),
 ])
 def test_a_misspelt_or_mistyped_setting_is_named_in_one_line(overrides, message):
     """Hydra's composition errors and the dataclasses' unknown keys, as the CLI words them."""

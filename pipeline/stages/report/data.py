@@ -80,6 +80,9 @@ def load_study(source) -> Study:
     source = Path(source)
     try:
         manifest = json.loads((source / STUDY_MANIFEST).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"report.source must be a study folder holding {STUDY_MANIFEST}, got "
+                          f"'{source}' (no {STUDY_MANIFEST} there)") from None
     except (OSError, ValueError) as exc:
         raise ConfigError(f"report.source must be a study folder holding {STUDY_MANIFEST}, got "
                           f"'{source}' ({exc.__class__.__name__}: {exc})") from None
