@@ -24,7 +24,7 @@ from frtv_dart.params import ConfigError
 from frtv_dart.record import STATUS_COMPLETED
 from pipeline import files
 from pipeline.coefficients import COEFFICIENTS_FILE, write_coefficients
-from pipeline.config import FitConfig, existing_path, to_dataclass
+from pipeline.config import REFERENCE_TABLES, FitConfig, existing_path, to_dataclass
 from pipeline.rundir import LoadedRun, RunFolder, RunFolderError
 from pipeline.stages.index import RUNS_PARQUET, run_folders
 
@@ -297,7 +297,8 @@ def prepare(cfg: DictConfig) -> FitJob:
     from pipeline.outputs import job_output_dir, not_a_study
     not_a_study(job_output_dir(cfg), "hydra.run.dir")
     source = existing_path(fit_cfg.source, "fit.source",
-                           "a sweep folder of basic runs or a CSV table in the source's layout")
+                           "a sweep folder of basic runs or a CSV table in the source's layout "
+                           f"(the source's own tables: {REFERENCE_TABLES})")
     if source.is_file():
         if fit_cfg.alpha_sources:
             raise ConfigError("fit.alpha_sources needs basic runs in fit.source, not a table")

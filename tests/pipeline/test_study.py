@@ -149,3 +149,27 @@ def test_every_run_setting_of_the_command_changes_the_study_key_with_or_without_
                        "log=off"):
             assert key(*grounds, change) != base, (grounds, change)
         assert key(*grounds) == base
+
+
+def test_the_readme_s_pandas_and_duckdb_one_liners_read_the_study_tables(small_study):
+    """The study tables open in pandas and DuckDB with no project code, as the README shows
+    (its commands run as written, on this study's folder and its last sampled angle)."""
+    import shlex
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+    folder, _, _ = small_study
+    commands = [shlex.split(line.strip())[2] for line in (ROOT / "README.md").read_text()
+                .splitlines() if line.strip().startswith(('python -c "import pandas',
+                                                          'python -c "import duckdb'))]
+    assert len(commands) == 2
+    for code in commands:
+        code = (code.replace("outputs/study/", f"{folder}/")
+                .replace("theta_deg == 40", "theta_deg == 10")
+                .replace("theta_deg = 40", "theta_deg = 10"))
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        for expected in ("v0.7/basic", "v0.7/compensated", "30.0", "40.0"):
+            assert expected in proc.stdout, (code, proc.stdout)

@@ -3,7 +3,8 @@ app_name: frtv-dart
 
 header: |
   frtv-dart: skid steering of the four-row tracked seabed vehicle (FRTV, 25 t) on DART,
-  the source's study rebuilt and automated. Every setting is key=value; see README.md.
+  the source's study rebuilt and automated. Every setting is key=value; the project's README
+  explains each stage, file and setting.
 
   == Stages (stage=...) ==
   study      the whole study (default): basic sweep, fit of a and b, alpha passes, fit,
