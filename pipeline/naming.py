@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from typing import Any
 
 # Longest readable folder name; longer ones are cut and end in a hash of the whole name.
 MAX_NAME_CHARS = 160
+_AWKWARD = re.compile(r"[^A-Za-z0-9._+=-]+")
 
 
 def format_number(value: Any) -> str:
@@ -27,11 +29,14 @@ def steering_label(law: str, use_alpha: Any = True) -> str:
 
 
 def bounded(name: str) -> str:
-    """The name itself, or, when too long for a folder, its start and a hash of all of it."""
-    if len(name) <= MAX_NAME_CHARS:
+    """The name itself when it is short and plain; else its readable part (characters a shell
+    would trip over, such as the brackets, braces and colons of a list or a route given on the
+    command line, made '-') and a hash of all of it, so that two names never meet."""
+    safe = _AWKWARD.sub("-", name).strip("-")
+    if safe == name and len(name) <= MAX_NAME_CHARS:
         return name
     digest = hashlib.sha256(name.encode()).hexdigest()[:10]
-    return f"{name[:MAX_NAME_CHARS - 11]}-{digest}"
+    return f"{safe[:MAX_NAME_CHARS - 11]}-{digest}"
 
 
 def run_name(law: str, use_alpha: Any, direction: str, radius_m: Any, speed_m_s: Any,

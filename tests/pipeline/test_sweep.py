@@ -211,3 +211,22 @@ def test_a_run_s_progress_lines_count_from_when_it_starts_driving(caplog):
         time.sleep(0.03)
         progress(5.0, 1.0)
     assert [r.getMessage() for r in caplog.records] == ["  run: theta 5.0 of 40 deg at t = 1.0 s"]
+
+
+@pytest.mark.parametrize("extra", [
+    "route.segments-[{kind:straight,length_m:20},{kind:arc,radius_m:40,angle_deg:90,direction:left}]",
+    "vehicle.row_offsets_m-[-2.1,-1.1,1.1,2.1]", "x" * 300])
+def test_folder_names_keep_to_plain_characters_and_never_meet(extra):
+    """A list or a route given on the command line makes no folder of brackets, braces, colons
+    or commas; what is made plain (or cut) ends in a hash of the whole name."""
+    import re
+
+    from pipeline.naming import MAX_NAME_CHARS, route_run_name, run_name
+    names = {run_name("basic", True, "right", 30, 0.7, extra),
+             run_name("basic", True, "right", 30, 0.7, extra + "0"),
+             route_run_name("single_arc", "tracker", 0.7, extra)}
+    assert len(names) == 3
+    for name in names:
+        assert re.fullmatch(r"[A-Za-z0-9._+=-]+", name) and len(name) <= MAX_NAME_CHARS, name
+    plain = "ground.mu_dynamic-0.45_run.max_theta_deg-10"
+    assert run_name("basic", True, "right", 30, 0.7, plain).endswith(plain)  # as it was
