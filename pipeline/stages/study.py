@@ -159,7 +159,6 @@ class StepResult:
     fingerprint: str
     runs: list[dict] = field(default_factory=list)
     path: str | None = None
-    skipped: bool = False
 
 
 def _fingerprint(*parts) -> str:
@@ -194,7 +193,7 @@ class StudyRunner:
         if manifest.get("fingerprint") != fingerprint:
             return None
         result = StepResult(fingerprint, runs=manifest.get("runs", []),
-                            path=manifest.get("path"), skipped=True)
+                            path=manifest.get("path"))
         for run in result.runs:
             if not RunFolder(self.out_dir / run["folder"]).is_current(run["run_id"]):
                 return None

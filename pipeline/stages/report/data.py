@@ -20,7 +20,6 @@ from pipeline.rundir import LoadedRun, RunFolder, RunFolderError
 
 HEADLINE_THETA_DEG = 40.0  # the source's headline angle; a shorter study uses its last angle
 SOURCE_SPEED_M_S = 0.7
-ANALYSIS = ("basic", "compensated", "heldout")  # roles of Analysis 1 and 2 runs
 
 
 @dataclass
