@@ -155,6 +155,8 @@ class StudyConfig:
         numbers(self.speeds_m_s, "study.speeds_m_s", 1e-3, 5.0, "m/s")
         _require(len(self.speeds_m_s) >= 1, "study.speeds_m_s", [], "one or more speeds")
         numbers(self.heldout_radii_m, "study.heldout_radii_m", 1.0, 10000.0, "m")
+        _require(not set(self.heldout_radii_m) & set(self.radii_m), "study.heldout_radii_m",
+                 list(self.heldout_radii_m), "radii the fit does not see (none of study.radii_m)")
         _require(all(isinstance(g, str) and g for g in self.grounds)
                  and len(set(self.grounds)) == len(self.grounds), "study.grounds",
                  list(self.grounds), "distinct names of conf/ground/ options")

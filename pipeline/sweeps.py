@@ -36,7 +36,8 @@ class JobOutcome:
 
     @property
     def completed(self) -> bool:
-        return self.ok and self.result.get("status") == "completed"
+        # A job of a stage without runs (fit, index, report) completed when it returned.
+        return self.ok and self.result.get("status", "completed") == "completed"
 
     def describe(self) -> str:
         if self.error:
@@ -123,7 +124,8 @@ def check_jobs(config_loader, master_config: DictConfig,
         job = stages.prepare(cfg)
         folder = job_output_dir(cfg).absolute()
         identity = getattr(job, "identity", None)
-        if folder in folders and folders[folder][0] != identity:
+        # Jobs of stages without a run identity (fit, index, report) never share a folder.
+        if folder in folders and (identity is None or folders[folder][0] != identity):
             raise ConfigError(f"jobs '{' '.join(folders[folder][1])}' and '{' '.join(overrides)}'"
                               f" would share the folder {folder}: sweep distinct values")
         folders[folder] = (identity, list(overrides))
@@ -176,7 +178,7 @@ def launch(launcher, sweep_dir: Path, jobs: Sequence[Sequence[str]],
             raise
         log.error(f"error: the launcher stopped: {exc}")
         outcomes = [_outcome_from_folder(o, Path(f), exc) for o, f in zip(jobs, folders)]
-    folders = [Path(o.result["folder"]) for o in outcomes if o.ok]
+    folders = [Path(o.result["folder"]) for o in outcomes if o.ok and "folder" in o.result]
     try:
         index = write_index(sweep_dir, folders)
         log.info(describe(index, sweep_dir))

@@ -119,6 +119,8 @@ def write_tables(folder: Path, runs: pd.DataFrame, samples: pd.DataFrame,
     files.write_parquet(folder / SAMPLES_PARQUET, samples)
     if segments is not None and len(segments):
         files.write_parquet(folder / ROUTE_SEGMENTS_PARQUET, segments)
+    else:  # an earlier index's, of route runs these tables no longer hold
+        (folder / ROUTE_SEGMENTS_PARQUET).unlink(missing_ok=True)
 
 
 def write_index(sweep_dir: Path, folders: list[Path]) -> pd.DataFrame:

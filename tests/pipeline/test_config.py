@@ -56,6 +56,7 @@ BAD = [
     ("study.radii_m=[30]", "study.radii_m"),
     ("study.radii_m=[30,30]", "study.radii_m"),
     ("study.alpha_passes=9", "study.alpha_passes"),
+    ("study.heldout_radii_m=[30]", "study.heldout_radii_m"),  # a fitted radius is not held out
     ("run.radius_m=2", "run.radius_m must be > 2.1 m"),  # inside the outermost row
 ]
 

@@ -53,6 +53,15 @@ def test_a_report_replaces_the_old_one_whole(small_study, tmp_path):
     assert not [p for p in folder.iterdir() if p.name.startswith(".report")]
 
 
+def test_a_report_written_outside_its_study_links_to_the_study_s_runs(small_study, tmp_path):
+    out = tmp_path / "elsewhere" / "report"
+    proc = run_pipeline("stage=report", f"report.source={small_study[0]}", f"hydra.run.dir={out}")
+    assert proc.returncode == 0, proc.stderr
+    links = set(re.findall(r"\]\(([^)#]+)\)", (out / "report.md").read_text()))
+    runs = {link for link in links if "_v0.7" in link}
+    assert runs and all((out / link).exists() for link in runs), sorted(runs)[:3]
+
+
 def test_a_report_of_a_damaged_study_is_refused_naming_the_file(small_study, tmp_path):
     folder = tmp_path / "study"
     shutil.copytree(small_study[0], folder)

@@ -230,3 +230,28 @@ def test_folder_names_keep_to_plain_characters_and_never_meet(extra):
         assert re.fullmatch(r"[A-Za-z0-9._+=-]+", name) and len(name) <= MAX_NAME_CHARS, name
     plain = "ground.mu_dynamic-0.45_run.max_theta_deg-10"
     assert run_name("basic", True, "right", 30, 0.7, plain).endswith(plain)  # as it was
+
+
+def test_a_sweep_of_fits_is_refused_when_its_jobs_would_write_one_folder(tmp_path):
+    """A fit has no run identity: two of them in one folder would overwrite each other."""
+    import shutil
+
+    from tests.conftest import REFERENCE
+    for name in ("a.csv", "b.csv"):
+        shutil.copy(REFERENCE / "paper_tables.csv", tmp_path / name)
+    proc = run_pipeline("-m", "stage=fit", f"fit.source={tmp_path / 'a.csv'},{tmp_path / 'b.csv'}",
+                        f"hydra.sweep.dir={tmp_path / 'fits'}")
+    assert proc.returncode == 2
+    assert "would share the folder" in error_lines(proc)[0]
+    assert not (tmp_path / "fits").exists()
+
+
+def test_an_index_without_route_runs_leaves_no_earlier_route_table(tmp_path):
+    import pandas as pd
+
+    from pipeline.stages import index
+    stale = tmp_path / index.ROUTE_SEGMENTS_PARQUET
+    stale.write_bytes(b"an earlier index's")
+    index.write_tables(tmp_path, pd.DataFrame({"run": ["a"]}), pd.DataFrame({"run": ["a"]}),
+                       pd.DataFrame())
+    assert not stale.exists() and (tmp_path / index.RUNS_PARQUET).is_file()

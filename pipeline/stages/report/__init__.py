@@ -45,7 +45,7 @@ def _write_into(whole: Study, folder: Path) -> dict:
     samples = all_samples[all_samples["ground"] == main]
     paper = read_paper_tables()
     theta = headline_theta_deg(samples)
-    head = headline_frame(study, samples, paper, theta)
+    head = headline_frame(study, samples, paper, theta, folder)
     tables_dir = folder / "tables"
     tables_dir.mkdir(parents=True, exist_ok=True)
     files.write_csv(tables_dir / "headline.csv", head.drop(columns=["runs"]))

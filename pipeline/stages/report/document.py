@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import html
 import importlib.metadata
+import os
 import re
 from pathlib import Path
 
@@ -66,9 +67,10 @@ def table(frame: pd.DataFrame, caption: str, digits: dict | None = None,
     return lines + [""]
 
 
-def run_links(run: str, files_of: dict[str, dict]) -> str:
-    """Links from the report folder to a run's folder and its recordings."""
-    base = f"../{run}"
+def run_links(run: str, files_of: dict[str, dict], study: Study, report_dir: Path) -> str:
+    """Links from the report folder (wherever it is) to a run's folder and its recordings."""
+    base = Path(os.path.relpath(study.source.resolve() / run, Path(report_dir).resolve())
+                ).as_posix()
     links = [f"[folder]({base}/)"]
     for kind in ("rerun", "mcap"):
         if kind in files_of:
@@ -89,7 +91,7 @@ def _source_error(paper, radius_mm, law, theta, speed) -> float:
     return float(hit["error_pct"].iloc[0]) if len(hit) else np.nan
 
 
-def headline_frame(study: Study, samples, paper, theta) -> pd.DataFrame:
+def headline_frame(study: Study, samples, paper, theta, report_dir: Path) -> pd.DataFrame:
     """Error at the headline angle per speed and radius: basic and compensated, ours and the
     source's, the target and the verdict, and links to the runs."""
     links = _files_by_run(study)
@@ -114,7 +116,8 @@ def headline_frame(study: Study, samples, paper, theta) -> pd.DataFrame:
                      "compensated, source (%)": _source_error(paper, 1000 * radius, "compensated",
                                                               theta, speed),
                      "target (%)": target, "verdict": verdict,
-                     "runs": " ; ".join(run_links(r, links.get(r, {})) for r in runs)})
+                     "runs": " ; ".join(run_links(r, links.get(r, {}), study, report_dir)
+                                        for r in runs)})
     return pd.DataFrame(rows)
 
 
@@ -310,7 +313,7 @@ def _version(package: str) -> str:
         return "not installed"
 
 
-def run_tables_section(samples: pd.DataFrame, study: Study) -> list[str]:
+def run_tables_section(samples: pd.DataFrame, study: Study, report_dir: Path) -> list[str]:
     lines = ["## Tables of every run (the source's layout)", ""]
     links = _files_by_run(study)
     layout = ["theta_deg", "x_mm", "y_mm", "tan_theta", "error_mm", "error_pct",
@@ -322,7 +325,7 @@ def run_tables_section(samples: pd.DataFrame, study: Study) -> list[str]:
     for number, k in enumerate(keys.itertuples(), start=1):
         s = samples[samples["run"] == k.run][layout]
         lines += [f"### {k.step}, R = {k.radius_m:g} m", "",
-                  run_links(k.run, links.get(k.run, {})), ""]
+                  run_links(k.run, links.get(k.run, {}), study, report_dir), ""]
         lines += table(s, f"Table R{number} — {k.step} at R = {k.radius_m:g} m, "
                           f"{k.speed_m_s:g} m/s.",
                        {"theta_deg": ".4g", "x_mm": 1, "y_mm": 1, "tan_theta": 4, "error_mm": 1,
@@ -364,7 +367,7 @@ def build_markdown(study: Study, samples, paper, theta, head, figures, out_dir,
                   f"of track (`frtv_dart/soil.py`, values in `conf/ground/{ground['name']}.yaml`)."
                   "", ""]
     lines += runs_section(study, samples)
-    lines += run_tables_section(samples, study)
+    lines += run_tables_section(samples, study, out_dir)
     return "\n".join(lines) + "\n"
 
 
