@@ -101,6 +101,7 @@ def test_the_soils_study_fits_every_ground_and_transfers_the_coefficients(tmp_pa
         assert coefficients["ground"] == ground
     md = (tmp_path / "report" / "report.md").read_text()
     assert "## Soils" in md and "Table S2 — the transfer matrix" in md
+    assert f": {len(runs)} runs, {len(runs)} completed;" in md  # every ground's runs counted
     assert (tmp_path / "report" / "figures" / "figS3_transfer.png").is_file()
     assert "study: done" in proc.stdout
 

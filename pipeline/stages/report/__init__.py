@@ -62,7 +62,7 @@ def _write_into(whole: Study, folder: Path) -> dict:
     from .routes import route_runs, routes_section
     if route_runs(whole):
         extra += routes_section(whole, folder / "figures", folder)
-    text = build_markdown(study, samples, paper, theta, head, figures, folder, extra)
+    text = build_markdown(study, samples, paper, theta, head, figures, folder, extra, whole)
     files.write_text(folder / "report.md", text)
     files.write_text(folder / "report.html",
                      markdown_to_html(text, folder, "frtv-dart study report"))

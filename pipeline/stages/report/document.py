@@ -287,14 +287,15 @@ def definitions_section() -> list[str]:
             "- **Eq. 18**: (R_theory − R_sim)/R_sim with R_sim = ρ(θ) and R_theory = R.", ""]
 
 
-def runs_section(study: Study, samples: pd.DataFrame) -> list[str]:
+def runs_section(study: Study) -> list[str]:
     records = [r.loaded.record for r in study.runs]
+    completed = sum(rec.status == "completed" for rec in records)
     counts = (pd.DataFrame({"step": [r.step for r in study.runs],
                             "status": [rec.status for rec in records]})
               .value_counts().rename("runs").reset_index())
     lines = ["## Runs", "",
-             f"Study folder `{study.source}`: {len(records)} runs, {samples['run'].nunique()} "
-             f"completed and used; {sum(r.sim_time_s for r in records):.1f} s simulated in "
+             f"Study folder `{study.source}`: {len(records)} runs, {completed} completed; "
+             f"{sum(r.sim_time_s for r in records):.1f} s simulated in "
              f"{sum(r.wall_s for r in records):.1f} s of simulation loops. The study-wide "
              "tables `runs.parquet` and `samples.parquet` in the study folder hold every run "
              "once.", ""]
@@ -343,7 +344,9 @@ def figures_section(figures: list[tuple[str, Path]], out_dir: Path) -> list[str]
 
 
 def build_markdown(study: Study, samples, paper, theta, head, figures, out_dir,
-                   extra: list[str] = ()) -> str:
+                   extra: list[str] = (), whole: Study | None = None) -> str:
+    """The report: the source's comparison on ``study`` (one ground's part of ``whole``, the
+    whole study, whose every run the Runs section counts)."""
     lines = ["# Skid steering of the four-row tracked vehicle: study report", "",
              f"From the runs of `{study.source}`; every number is computed from them and from "
              "the coefficients fitted from them. The source's values are its published tables "
@@ -366,7 +369,7 @@ def build_markdown(study: Study, samples, paper, theta, head, figures, out_dir,
                   "stress after Janosi and Hanamoto on the shear displacement along each piece "
                   f"of track (`frtv_dart/soil.py`, values in `conf/ground/{ground['name']}.yaml`)."
                   "", ""]
-    lines += runs_section(study, samples)
+    lines += runs_section(whole or study)
     lines += run_tables_section(samples, study, out_dir)
     return "\n".join(lines) + "\n"
 
