@@ -110,8 +110,8 @@ def stop_with_launcher(pid: int | None, every_s: float = 0.5) -> None:
     process ``pid`` is gone, even if it was killed with SIGKILL, so that no worker goes on
     writing runs for a sweep nobody waits for. Once per process and launcher; no-op for the
     launching process itself."""
-    if pid is None or pid == os.getpid() or pid in _WATCHED:
-        return
+    if pid is None or pid == os.getpid() or pid in _WATCHED or not _is_ancestor(pid):
+        return  # a pid read from the sweep folder that did not start this process: not ours
     _WATCHED.add(pid)
 
     def watch() -> None:
@@ -121,6 +121,22 @@ def stop_with_launcher(pid: int | None, every_s: float = 0.5) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
     threading.Thread(target=watch, name="frtv-launcher-watch", daemon=True).start()
+
+
+def _is_ancestor(pid: int) -> bool:
+    """Whether ``pid`` started this process, directly or through its children."""
+    current = os.getpid()
+    for _ in range(64):
+        try:
+            parent = int(Path(f"/proc/{current}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            return os.getppid() == pid  # no /proc: the parent alone
+        if parent == pid:
+            return True
+        if parent <= 1:
+            return False
+        current = parent
+    return False
 
 
 def _alive(pid: int) -> bool:

@@ -255,3 +255,32 @@ def test_an_index_without_route_runs_leaves_no_earlier_route_table(tmp_path):
     index.write_tables(tmp_path, pd.DataFrame({"run": ["a"]}), pd.DataFrame({"run": ["a"]}),
                        pd.DataFrame())
     assert not stale.exists() and (tmp_path / index.RUNS_PARQUET).is_file()
+
+
+
+def test_a_sweep_goes_on_when_another_sweep_into_its_folder_ends_first(tmp_path):
+    """The second sweep records its own launcher in the folder; the first sweep's jobs must not
+    take it for theirs and stop when it ends (a job watches only a process it descends from)."""
+    import subprocess
+    import time
+
+    from pipeline import progress
+    from pipeline.rundir import RunFolder
+    from tests.conftest import ROOT, pipeline_command
+    folder = tmp_path / "sweep"
+    first = subprocess.Popen(pipeline_command(
+        "-m", "stage=simulate", "run.radius_m=30,32,34,36,38,40,42,44", "run.max_theta_deg=80",
+        "log=off", f"hydra.sweep.dir={folder}"), cwd=ROOT, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True)
+    start = folder / progress.PROGRESS_DIR / progress.START_FILE
+    deadline = time.time() + 120
+    while not start.is_file() and time.time() < deadline:
+        time.sleep(0.05)
+    second = run_pipeline("-m", "stage=simulate", "run.radius_m=50", "run.max_theta_deg=10",
+                          "log=off", f"hydra.sweep.dir={folder}")
+    assert second.returncode == 0, second.stderr
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    assert "is gone" not in out + err
+    runs = sorted(folder.glob("basic_right_r*"))
+    assert len(runs) == 9 and all(RunFolder(r).verify()["status"] == "completed" for r in runs)
