@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import shutil
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -180,6 +181,7 @@ class StudyRunner:
         self.settings_key = settings_key
         self.results: dict[str, StepResult] = {}
         self.failed: list[str] = []
+        self._stale_report_removed = False
 
     # ---------------------------------------------------------------------------- currency
     def _manifest(self, step: Step) -> Path:
@@ -224,16 +226,24 @@ class StudyRunner:
         for k, step in enumerate(self.steps, start=1):
             fingerprint = self.fingerprint(step)
             result = self._current(step, fingerprint)
+            ran = result is None
             meter = tqdm.format_meter(k - 1, len(self.steps), time.time() - started,
                                       bar_format="{n_fmt}/{total_fmt} steps [{elapsed}<{remaining}]")
             if result is not None:
                 log.info(f"study [{meter}]: {step.name} is current, skipped")
             else:
                 log.info(f"study [{meter}]: {step.name}")
+                if step.kind != "report" and not self._stale_report_removed:
+                    # The report describes the study before this step: gone until the report
+                    # step writes the new one (a study that fails on the way leaves none).
+                    shutil.rmtree(self.out_dir / "report", ignore_errors=True)
+                    self._stale_report_removed = True
                 result = getattr(self, f"_{step.kind}")(step, fingerprint)
                 self._write_manifest(step, result)
             self.results[step.name] = result
             write_study_manifest(self)
+            if step.kind == "sweep" and ran:
+                write_study_tables(self)  # the tables list what study.json lists, step by step
             if step.kind == "sweep":
                 self.failed += [f"{r['folder']}: {r['status']} {r.get('reason', '')}".strip()
                                 for r in result.runs if r["status"] != "completed"]
@@ -318,7 +328,7 @@ def study_run_rows(runner: StudyRunner) -> dict[Path, dict]:
     for step in runner.steps:
         if step.kind != "sweep":
             continue
-        for run in runner.results[step.name].runs:
+        for run in runner.results[step.name].runs if step.name in runner.results else []:
             rows[(runner.out_dir / run["folder"]).resolve()] = {
                 "step": step.name, "role": step.role,
                 "ground_option": step.ground or "", "speed_m_s_step": step.speed_m_s}

@@ -76,6 +76,21 @@ def test_a_study_with_other_settings_in_the_same_folder_reads_only_its_own_runs(
     assert all((folder / run / "summary.json").is_file() for run in old["run"])
 
 
+def test_a_study_that_fails_on_the_way_leaves_tables_of_its_own_runs_and_no_old_report(
+        small_study, tmp_path):
+    """Re-run with settings under which its runs do not complete: the study stops at its fit,
+    and what the folder then holds describes that study, not the one before."""
+    folder = tmp_path / "study"
+    shutil.copytree(small_study[0], folder)
+    proc = study(folder, "run.time_limit_s=2", check=False)
+    assert proc.returncode == 1
+    manifest = json.loads((folder / "study.json").read_text())
+    listed = {r["run_id"] for s in manifest["steps"] for r in s["runs"]}
+    runs = pd.read_parquet(folder / "runs.parquet")
+    assert set(runs["run_id"]) == listed and (runs["status"] == "time_limit").all()
+    assert not (folder / "report").exists()
+
+
 def test_the_study_on_joblib_gives_the_same_runs(small_study, tmp_path):
     _, _, run_ids = small_study
     study(tmp_path, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
