@@ -138,3 +138,19 @@ def test_one_run_that_does_not_complete_fails_its_command_naming_it(stage, fault
     assert summary["status"] == status
     if stage == "route":
         assert summary["route_metrics"]["segments"][0]["completed"] is False
+
+
+def test_the_route_targets_are_judged_at_the_source_s_speed_whatever_else_was_driven():
+    """A study of routes at 0.5 and 0.7 m/s: the lawnmower's targets read the 0.7 m/s rows."""
+    from pipeline.stages.report.routes import targets
+    row = {"ground": "hard", "route": "lawnmower", "driver": "tracker", "arc error max (% of R)": 1.0}
+    summary = pd.DataFrame([{**row, "V (m/s)": 0.5, "cross-track RMS (m)": 9.0,
+                             "cross-track max (m)": 9.0},
+                            {**row, "V (m/s)": 0.7, "cross-track RMS (m)": 0.1,
+                             "cross-track max (m)": 0.2}])
+    arcs = pd.DataFrame([{"ground": "hard", "route": "lawnmower", "driver": "compensated",
+                          "V (m/s)": v, "arc error (% of R)": e} for v, e in ((0.5, 5.0),
+                                                                              (0.7, 0.05))])
+    lines = targets(summary, arcs)
+    assert "RMS 0.100 m" in lines[0] and "PASS" in lines[0]
+    assert "at most 0.050 %" in lines[1] and "PASS" in lines[1]

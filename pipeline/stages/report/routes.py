@@ -16,6 +16,7 @@ from .figures import _figure, _save
 
 # The issue's targets on the lawnmower pattern at 0.7 m/s on hard ground.
 TARGET_ROUTE = "lawnmower"
+TARGET_SPEED_M_S = 0.7  # the targets are the lawnmower's at the source's speed
 TRACKER_RMS_M, TRACKER_MAX_M, FEED_FORWARD_ARC_PCT = 0.3, 1.0, 1.0
 _STYLE = {"basic": ("tab:red", ":"), "compensated": ("tab:orange", "--"),
           "tracker": ("tab:blue", "-"), "tracker_ff": ("tab:green", "-")}
@@ -34,14 +35,24 @@ def _ordered(runs) -> list:
     return sorted(runs, key=lambda r: (_name(r)[0], order.get(_name(r)[1], 99)))
 
 
+def _speed(run) -> float:
+    return float(run.loaded.record.config["drive"]["speed_m_s"])
+
+
+def _label(run, runs) -> str:
+    """The driver, and the speed when the runs drawn together have several."""
+    several = len({_speed(r) for r in runs}) > 1
+    return f"{_name(run)[1]} {_speed(run):g} m/s" if several else _name(run)[1]
+
+
 def summary_frame(study: Study) -> pd.DataFrame:
     """One row per route run: the errors along the route and its arcs."""
     rows = []
     for r in _ordered(route_runs(study)):
         m = r.loaded.record.route_metrics or {}
         arcs = [s for s in m.get("segments", []) if s["kind"] == "arc"]
-        rows.append({"ground": r.ground, "route": _name(r)[0], "driver": _name(r)[1],
-                     "status": r.loaded.record.status,
+        rows.append({"ground": r.ground, "V (m/s)": _speed(r), "route": _name(r)[0],
+                     "driver": _name(r)[1], "status": r.loaded.record.status,
                      "cross-track RMS (m)": m.get("rms_cross_track_m"),
                      "cross-track max (m)": m.get("max_cross_track_m"),
                      "end cross-track (m)": m.get("end_cross_track_m"),
@@ -62,8 +73,8 @@ def arcs_frame(study: Study) -> pd.DataFrame:
         for s in (r.loaded.record.route_metrics or {}).get("segments", []):
             if s["kind"] != "arc":
                 continue
-            rows.append({"ground": r.ground, "route": _name(r)[0], "driver": _name(r)[1],
-                         "segment": s["segment"] + 1,
+            rows.append({"ground": r.ground, "V (m/s)": _speed(r), "route": _name(r)[0],
+                         "driver": _name(r)[1], "segment": s["segment"] + 1,
                          "arc": f"{s['direction']} {s['angle_deg']:g}° R {s['radius_m']:g} m",
                          "arc error (% of R)": s["arc_error_pct"],
                          "end cross-track (m)": s["end_cross_track_m"],
@@ -75,7 +86,8 @@ def arcs_frame(study: Study) -> pd.DataFrame:
 
 def targets(summary: pd.DataFrame, arcs: pd.DataFrame) -> list[str]:
     """The issue's targets on the lawnmower pattern on hard ground, met or not."""
-    on = summary[(summary["route"] == TARGET_ROUTE) & (summary["ground"] == "hard")]
+    on = summary[(summary["route"] == TARGET_ROUTE) & (summary["ground"] == "hard")
+                 & (summary["V (m/s)"] == TARGET_SPEED_M_S)]
     if not len(on):
         return []
     lines = []
@@ -86,7 +98,7 @@ def targets(summary: pd.DataFrame, arcs: pd.DataFrame) -> list[str]:
         lines.append(f"- Tracker: cross-track RMS {rms:.3f} m (target ≤ {TRACKER_RMS_M:g}), "
                      f"max {peak:.3f} m (≤ {TRACKER_MAX_M:g}): **{'PASS' if ok else 'FAIL'}**")
     ff = arcs[(arcs["route"] == TARGET_ROUTE) & (arcs["ground"] == "hard")
-              & (arcs["driver"] == "compensated")]
+              & (arcs["V (m/s)"] == TARGET_SPEED_M_S) & (arcs["driver"] == "compensated")]
     if len(ff):
         worst = ff["arc error (% of R)"].max()
         ok = bool(np.isfinite(ff["arc error (% of R)"]).all() and worst <= FEED_FORWARD_ARC_PCT)
@@ -114,7 +126,7 @@ def fig_paths(study: Study, ground: str, path: Path) -> str:
         for r in mine:
             t = r.loaded.record.trajectory
             colour, style = _STYLE.get(_name(r)[1], ("grey", "-"))
-            ax.plot(t["x_m"], t["y_m"], style, color=colour, lw=1.2, label=_name(r)[1])
+            ax.plot(t["x_m"], t["y_m"], style, color=colour, lw=1.2, label=_label(r, runs))
         ax.set(xlabel="x (m)", ylabel="y (m)", title=name, aspect="equal")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
@@ -134,7 +146,7 @@ def fig_cross_track(study: Study, ground: str, path: Path) -> str | None:
         s = r.loaded.record.route_samples
         colour, style = _STYLE.get(_name(r)[1], ("grey", "-"))
         for ax in (full, near):
-            ax.plot(s["s_m"], s["cross_track_m"], style, color=colour, label=_name(r)[1])
+            ax.plot(s["s_m"], s["cross_track_m"], style, color=colour, label=_label(r, runs))
     full.set(xlabel="distance along the route (m)", ylabel="cross-track error (m), + right",
              title=f"{TARGET_ROUTE}, {ground}: all drivers")
     near.set(xlabel="distance along the route (m)", ylim=(-1.0, 1.0),
