@@ -3,6 +3,7 @@
 import json
 import re
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -83,3 +84,25 @@ def test_a_report_into_the_study_folder_is_refused_and_the_study_kept(small_stud
         proc = run_pipeline("stage=report", f"report.source={folder}", f"hydra.run.dir={out}")
         assert proc.returncode == 2 and "hydra.run.dir" in error_lines(proc)[0]
     assert sorted(p.relative_to(folder) for p in folder.rglob("*")) == before
+
+
+def test_the_headline_sets_the_source_beside_ours_only_at_the_source_s_speed():
+    """A study of several speeds: one sentence per speed, the source's values (0.7 m/s) in
+    the 0.7 m/s sentence alone."""
+    import pandas as pd
+
+    from pipeline.config import StudyConfig
+    from pipeline.stages.report.data import Study
+    from pipeline.stages.report.document import headline_section
+    head = pd.DataFrame([
+        {"V (m/s)": v, "R (m)": r, "set": "fit", "basic, ours (%)": b,
+         "basic, source (%)": src if v == 0.7 else float("nan"),
+         "compensated, ours (%)": c, "compensated, source (%)": 0.8 if v == 0.7 else float("nan")}
+        for v, b, c, src in ((0.7, 9.8, 0.1, 9.83), (1.0, 10.0, 0.3, float("nan")))
+        for r in (30.0,)])
+    study = Study(source=Path("/s"), study=StudyConfig(), runs=[])
+    text = headline_section(study, None, None, 40.0, head)[2]
+    at_07, at_10 = text.split("At θ = 40° and ")[1:]
+    assert at_07.startswith("0.7 m/s") and "the source: 9.83 %" in at_07 and "0.10 %" in at_07
+    assert at_10.startswith("1 m/s") and "source" not in at_10.split("Targets")[0]
+    assert "10.00 %" in at_10 and "0.30 %" in at_10

@@ -145,16 +145,22 @@ def _range(values) -> str:
 
 
 def headline_section(study, samples, paper, theta, head) -> list[str]:
-    fit_rows = head[head["set"] == "fit"]
-    held = head[head["set"] == "held out"]
+    """The headline sentence per speed (the source's values beside ours at its own speed)."""
+    sentences = []
+    for speed in sorted(head["V (m/s)"].unique()):
+        at = head[np.isclose(head["V (m/s)"], speed)]
+        fit_rows, held = at[at["set"] == "fit"], at[at["set"] == "held out"]
+        source = abs(speed - SOURCE_SPEED_M_S) < 1e-9
+        sentences.append(
+            f"At θ = {theta:g}° and {speed:g} m/s over the fitted radii the basic law leaves "
+            f"{_range(fit_rows['basic, ours (%)'])}"
+            + (f" (the source: {_range(fit_rows['basic, source (%)'])})" if source else "")
+            + f" and the compensated law {_range(fit_rows['compensated, ours (%)'])}"
+            + (f" (the source: {_range(fit_rows['compensated, source (%)'])})" if source else "")
+            + (f"; at radii the fit never saw, {_range(held['compensated, ours (%)'])}"
+               if len(held) else "") + ".")
     lines = ["## Headline", "",
-             f"At θ = {theta:g}° over the fitted radii the basic law leaves "
-             f"{_range(fit_rows['basic, ours (%)'])} (the source: "
-             f"{_range(fit_rows['basic, source (%)'])}) and the compensated law "
-             f"{_range(fit_rows['compensated, ours (%)'])} (the source: "
-             f"{_range(fit_rows['compensated, source (%)'])})"
-             + (f"; at radii the fit never saw, {_range(held['compensated, ours (%)'])}"
-                if len(held) else "") + ". Targets: compensated ≤ "
+             " ".join(sentences) + " Targets: compensated ≤ "
              f"{study.study.target_error_pct:g} % at every radius (held out ≤ "
              f"{study.study.heldout_target_error_pct:g} %), aim ≤ {study.study.aim_error_pct:g} %.",
              ""]
