@@ -14,8 +14,8 @@ a leading slash.
 
 Times: every message's log time and stamp is the wall-clock time the run started plus its
 simulated time (ns since the Unix epoch), so Foxglove shows real dates; the simulated time is
-the ``sim_time_s`` field of every state and sample message and ``sim.start_unix_ns`` in the metadata. The
-only module that imports mcap and the Foxglove schemas.
+the ``sim_time_s`` field of every state and sample message and ``sim.start_unix_ns`` in the
+metadata. The only module that imports mcap and the Foxglove schemas.
 """
 
 from __future__ import annotations

@@ -10,13 +10,12 @@ import pandas as pd
 
 from frtv_dart.routes import DRIVERS, RouteParams, polyline
 
-from .data import Study
+from .data import SOURCE_SPEED_M_S, Study
 from .document import figures_section, table
 from .figures import _figure, _save
 
 # The issue's targets on the lawnmower pattern at 0.7 m/s on hard ground.
 TARGET_ROUTE = "lawnmower"
-TARGET_SPEED_M_S = 0.7  # the targets are the lawnmower's at the source's speed
 TRACKER_RMS_M, TRACKER_MAX_M, FEED_FORWARD_ARC_PCT = 0.3, 1.0, 1.0
 _STYLE = {"basic": ("tab:red", ":"), "compensated": ("tab:orange", "--"),
           "tracker": ("tab:blue", "-"), "tracker_ff": ("tab:green", "-")}
@@ -87,7 +86,7 @@ def arcs_frame(study: Study) -> pd.DataFrame:
 def targets(summary: pd.DataFrame, arcs: pd.DataFrame) -> list[str]:
     """The issue's targets on the lawnmower pattern on hard ground, met or not."""
     on = summary[(summary["route"] == TARGET_ROUTE) & (summary["ground"] == "hard")
-                 & (summary["V (m/s)"] == TARGET_SPEED_M_S)]
+                 & (summary["V (m/s)"] == SOURCE_SPEED_M_S)]
     if not len(on):
         return []
     lines = []
@@ -98,7 +97,7 @@ def targets(summary: pd.DataFrame, arcs: pd.DataFrame) -> list[str]:
         lines.append(f"- Tracker: cross-track RMS {rms:.3f} m (target ≤ {TRACKER_RMS_M:g}), "
                      f"max {peak:.3f} m (≤ {TRACKER_MAX_M:g}): **{'PASS' if ok else 'FAIL'}**")
     ff = arcs[(arcs["route"] == TARGET_ROUTE) & (arcs["ground"] == "hard")
-              & (arcs["V (m/s)"] == TARGET_SPEED_M_S) & (arcs["driver"] == "compensated")]
+              & (arcs["V (m/s)"] == SOURCE_SPEED_M_S) & (arcs["driver"] == "compensated")]
     if len(ff):
         worst = ff["arc error (% of R)"].max()
         ok = bool(np.isfinite(ff["arc error (% of R)"]).all() and worst <= FEED_FORWARD_ARC_PCT)
